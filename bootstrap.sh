@@ -7,7 +7,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 job="${1:-demo}"
 
-apt_packages=(libusb-1.0-0 libgl1 libegl1 libgomp1)
+apt_packages=(libusb-1.0-0 libgl1 libegl1 libegl-mesa0 libgles2 libgomp1)
 missing=()
 for p in "${apt_packages[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then
