@@ -1,0 +1,1 @@
+"""The on-disk formats: hand clips, robot trajectories, stream bundles."""

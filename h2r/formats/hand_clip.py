@@ -1,0 +1,234 @@
+"""The hand clip: 21 hand keypoints per frame in the camera frame, with the camera and optional images.
+
+In memory (`HandClip`):
+
+- ``keypoints`` (T, 21, 3) float64, OpenCV camera frame (x right, y down, z forward), metres,
+  MediaPipe / DexYCB joint order; NaN marks an unseen keypoint (a whole NaN frame: no hand).
+- ``fps`` float, ``K`` (3, 3) float64 pinhole intrinsics, ``image_size`` (H, W).
+- optional ``rgb`` (T, H, W, 3) uint8, ``depth`` (T, H, W) float32 metres along the camera z axis
+  (0 = invalid), ``hand_mask`` (T, H, W) bool.
+- ``side`` ``"right"`` or ``"left"``; ``T_world_cam`` (T, 4, 4) camera poses (identity for a static
+  camera); ``text`` a scene description.
+
+On disk (``.npz``, no pickled objects): the same names, except that depth is stored compactly as
+``depth_mm`` (T, H, W) uint16 millimetres, 0 = invalid (1 mm resolution, at most 65.535 m; farther or
+non-finite depth becomes 0). A hand-written file may instead hold ``depth`` as float metres.
+``side`` and ``text`` are 0-d unicode arrays, ``fps`` a 0-d float, ``image_size`` (2,) int.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from h2r.errors import H2RError
+from h2r.io import load_npz, save_npz
+
+NUM_KEYPOINTS = 21
+SIDES = ("right", "left")
+MAX_KEYPOINT_DISTANCE_M = 5.0  # farther than this from the camera: almost surely millimetres
+MAX_DEPTH_MM = np.iinfo(np.uint16).max
+
+
+@dataclass(frozen=True)
+class HandClip:
+    """A validated hand clip (see the module docstring for shapes, units and frames)."""
+
+    keypoints: np.ndarray  # (T, 21, 3) camera frame, metres, NaN = unseen
+    fps: float
+    K: np.ndarray  # (3, 3)
+    image_size: tuple[int, int]  # (H, W)
+    rgb: np.ndarray | None = None  # (T, H, W, 3) uint8
+    depth: np.ndarray | None = None  # (T, H, W) float32 metres, 0 = invalid
+    hand_mask: np.ndarray | None = None  # (T, H, W) bool
+    side: str = "right"
+    T_world_cam: np.ndarray | None = None  # (T, 4, 4); None on input means a static camera
+    text: str = ""
+
+    def __post_init__(self) -> None:
+        keypoints = _keypoints(self.keypoints)
+        num_frames = keypoints.shape[0]
+        height, width = _image_size(self.image_size)
+        fields: dict[str, Any] = {
+            "keypoints": keypoints,
+            "fps": _fps(self.fps),
+            "K": _intrinsics(self.K),
+            "image_size": (height, width),
+            "rgb": _image(self.rgb, "rgb", (num_frames, height, width, 3), np.uint8),
+            "depth": _depth(self.depth, (num_frames, height, width)),
+            "hand_mask": _image(self.hand_mask, "hand_mask", (num_frames, height, width), np.bool_),
+            "side": _side(self.side),
+            "T_world_cam": _poses(self.T_world_cam, num_frames),
+            "text": str(self.text),
+        }
+        for name, value in fields.items():
+            object.__setattr__(self, name, value)
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.keypoints.shape[0])
+
+    @property
+    def visible(self) -> np.ndarray:
+        """(T,) bool: frames where every keypoint is seen."""
+        return np.isfinite(self.keypoints).all(axis=(1, 2))
+
+
+def load_hand_clip(path: str | os.PathLike) -> HandClip:
+    """Load and validate a hand clip ``.npz``; raises a one-line `H2RError` naming the problem."""
+    arrays = load_npz(path)
+    missing = [key for key in ("keypoints", "fps", "K", "image_size") if key not in arrays]
+    if missing:
+        raise H2RError(f"{path}: not a hand clip, missing {', '.join(missing)} "
+                       "(a hand clip holds keypoints, fps, K, image_size and optional rgb, depth_mm, "
+                       "hand_mask, side, T_world_cam, text)")
+    if "depth_mm" in arrays:
+        depth_mm = arrays["depth_mm"]
+        if depth_mm.dtype != np.uint16:
+            raise H2RError(f"{path}: depth_mm must be uint16 millimetres, got {depth_mm.dtype}")
+        depth = depth_mm.astype(np.float32) / np.float32(1000.0)
+    else:
+        depth = arrays.get("depth")
+    try:
+        return HandClip(
+            keypoints=arrays["keypoints"],
+            fps=_scalar(arrays["fps"], "fps"),
+            K=arrays["K"],
+            image_size=tuple(np.asarray(arrays["image_size"]).reshape(-1).tolist()),
+            rgb=arrays.get("rgb"),
+            depth=depth,
+            hand_mask=arrays.get("hand_mask"),
+            side=_string(arrays.get("side", np.array("right")), "side"),
+            T_world_cam=arrays.get("T_world_cam"),
+            text=_string(arrays.get("text", np.array("")), "text"),
+        )
+    except H2RError as exc:
+        raise H2RError(f"{path}: {exc}") from None
+
+
+def save_hand_clip(path: str | os.PathLike, clip: HandClip) -> None:
+    """Write ``clip`` atomically as a compressed ``.npz`` (depth as uint16 millimetres)."""
+    arrays: dict[str, Any] = {
+        "keypoints": clip.keypoints,
+        "fps": np.float64(clip.fps),
+        "K": clip.K,
+        "image_size": np.array(clip.image_size, dtype=np.int64),
+        "side": np.array(clip.side),
+        "T_world_cam": clip.T_world_cam,
+        "text": np.array(clip.text),
+    }
+    if clip.rgb is not None:
+        arrays["rgb"] = clip.rgb
+    if clip.depth is not None:
+        arrays["depth_mm"] = depth_to_mm(clip.depth)
+    if clip.hand_mask is not None:
+        arrays["hand_mask"] = clip.hand_mask
+    save_npz(path, arrays)
+
+
+def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
+    """Metric depth → uint16 millimetres (rounded); invalid, non-positive or too far → 0."""
+    depth_mm = np.rint(np.nan_to_num(depth_m, nan=0.0, posinf=0.0, neginf=0.0) * 1000.0)
+    depth_mm[(depth_mm <= 0) | (depth_mm > MAX_DEPTH_MM)] = 0
+    return depth_mm.astype(np.uint16)
+
+
+def _keypoints(keypoints: Any) -> np.ndarray:
+    keypoints = np.asarray(keypoints)
+    if keypoints.ndim != 3 or keypoints.shape[1:] != (NUM_KEYPOINTS, 3):
+        raise H2RError(f"keypoints must have shape (T, 21, 3), got {keypoints.shape}")
+    if keypoints.shape[0] == 0:
+        raise H2RError("the clip is empty (0 frames); a hand clip needs at least one frame")
+    if not np.issubdtype(keypoints.dtype, np.number):
+        raise H2RError(f"keypoints must be numeric, got {keypoints.dtype}")
+    keypoints = keypoints.astype(np.float64)
+    if np.isinf(keypoints).any():
+        raise H2RError("keypoints contain infinite values; mark unseen keypoints with NaN")
+    seen = keypoints[np.isfinite(keypoints)]
+    if seen.size == 0:
+        raise H2RError("no frame has a visible hand (all keypoints are NaN)")
+    if np.abs(seen).max() > MAX_KEYPOINT_DISTANCE_M:
+        raise H2RError(f"keypoint coordinates reach {np.abs(seen).max():.1f}, beyond "
+                       f"{MAX_KEYPOINT_DISTANCE_M:g} m; they look like millimetres, divide by 1000")
+    return keypoints
+
+
+def _fps(fps: Any) -> float:
+    fps = float(fps)
+    if not np.isfinite(fps) or fps <= 0:
+        raise H2RError(f"fps must be a positive number, got {fps}")
+    return fps
+
+
+def _intrinsics(K: Any) -> np.ndarray:
+    K = np.asarray(K, dtype=np.float64)
+    if K.shape != (3, 3):
+        raise H2RError(f"K must be a 3x3 intrinsics matrix, got shape {K.shape}")
+    if not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise H2RError(f"K must be finite with positive focal lengths, got fx={K[0, 0]}, fy={K[1, 1]}")
+    if not np.allclose(K[2], (0.0, 0.0, 1.0)):
+        raise H2RError(f"K's last row must be (0, 0, 1), got {tuple(K[2])}")
+    return K
+
+
+def _image_size(image_size: Any) -> tuple[int, int]:
+    size = np.asarray(image_size).reshape(-1)
+    if size.shape != (2,) or not np.issubdtype(size.dtype, np.number) or (size <= 0).any() \
+            or (size != np.round(size)).any():
+        raise H2RError(f"image_size must be two positive integers (H, W), got {tuple(size.tolist())}")
+    return int(size[0]), int(size[1])
+
+
+def _image(image: Any, name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray | None:
+    if image is None:
+        return None
+    image = np.asarray(image)
+    if image.shape != shape:
+        raise H2RError(f"{name} must have shape {shape} (T, H, W from keypoints and image_size), "
+                       f"got {image.shape}")
+    if image.dtype != dtype:
+        raise H2RError(f"{name} must be {np.dtype(dtype).name}, got {image.dtype}")
+    return image
+
+
+def _depth(depth: Any, shape: tuple[int, int, int]) -> np.ndarray | None:
+    if depth is None:
+        return None
+    depth = np.asarray(depth)
+    if not np.issubdtype(depth.dtype, np.floating):
+        raise H2RError(f"depth must be float metres, got {depth.dtype} (store millimetres as depth_mm uint16)")
+    depth = _image(depth.astype(np.float32), "depth", shape, np.float32)
+    return np.where(np.isfinite(depth) & (depth > 0), depth, np.float32(0.0))
+
+
+def _side(side: Any) -> str:
+    if side not in SIDES:
+        raise H2RError(f"unknown hand side {side!r}; valid sides: {', '.join(SIDES)}")
+    return str(side)
+
+
+def _poses(T_world_cam: Any, num_frames: int) -> np.ndarray:
+    if T_world_cam is None:
+        return np.repeat(np.eye(4)[None], num_frames, axis=0)
+    poses = np.asarray(T_world_cam, dtype=np.float64)
+    if poses.shape != (num_frames, 4, 4):
+        raise H2RError(f"T_world_cam must have shape ({num_frames}, 4, 4), got {poses.shape}")
+    if not np.isfinite(poses).all() or not np.allclose(poses[:, 3], (0.0, 0.0, 0.0, 1.0)):
+        raise H2RError("T_world_cam must hold finite rigid transforms with last row (0, 0, 0, 1)")
+    return poses
+
+
+def _scalar(value: np.ndarray, name: str) -> float:
+    if np.asarray(value).size != 1:
+        raise H2RError(f"{name} must be a single number, got shape {np.asarray(value).shape}")
+    return float(np.asarray(value).reshape(()))
+
+
+def _string(value: np.ndarray, name: str) -> str:
+    value = np.asarray(value)
+    if value.dtype.kind != "U" or value.size != 1:
+        raise H2RError(f"{name} must be a single string, got {value.dtype} of shape {value.shape}")
+    return str(value.reshape(()))
