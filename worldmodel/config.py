@@ -1,0 +1,187 @@
+"""Configuration: frozen dataclasses for the models and training, presets, and file configs."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Union
+
+from worldmodel.errors import WorldModelError
+from worldmodel.layouts import DEFAULT_LAYOUT, get_layout
+
+
+@dataclass(frozen=True)
+class TinyModelConfig:
+    """A small pixel-space video diffusion transformer (factorised space/time attention)."""
+
+    backbone: str = "tiny"
+    layout: str = DEFAULT_LAYOUT
+    frames: int = 17          # clip length the model is trained on
+    height: int = 64          # [px]
+    width: int = 112          # [px]
+    patch_t: int = 1          # frames per patch
+    patch_hw: int = 8         # pixels per patch side
+    dim: int = 192
+    depth: int = 6            # number of blocks (each: spatial attn, temporal attn, MLP)
+    heads: int = 6
+    mlp_ratio: float = 4.0
+    state_dim: int = 0        # per-frame state size for layouts that use state (set from the data)
+    shift: float = 1.0        # noise-level shift at the reference resolution
+    shift_ref_hw: tuple[int, int] = (64, 112)
+
+    def __post_init__(self) -> None:
+        get_layout(self.layout)
+        if self.height % self.patch_hw or self.width % self.patch_hw:
+            raise WorldModelError(f"height {self.height} and width {self.width} must be multiples of "
+                                  f"patch_hw {self.patch_hw}")
+        if self.frames % self.patch_t:
+            raise WorldModelError(f"frames {self.frames} must be a multiple of patch_t {self.patch_t}")
+        if self.dim % self.heads:
+            raise WorldModelError(f"dim {self.dim} must be divisible by heads {self.heads}")
+
+
+@dataclass(frozen=True)
+class WanModelConfig:
+    """Wan2.1-Fun-14B-InP adapted with a widened patch embedding and LoRA (diffusers + peft)."""
+
+    backbone: str = "wan"
+    layout: str = DEFAULT_LAYOUT
+    frames: int = 81
+    height: int = 480
+    width: int = 832
+    weights: str = ""         # local diffusers-format folder with transformer/ and vae/ subfolders
+    lora_rank: int = 64
+    lora_alpha: int = 64
+    shift: float = 5.0
+    shift_ref_hw: tuple[int, int] = (480, 832)
+    state_dim: int = 0
+    transformer: dict[str, Any] = field(default_factory=dict)  # overrides (tiny random configs in tests)
+    vae: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        get_layout(self.layout)
+        if (self.frames - 1) % 4:
+            raise WorldModelError(f"frames {self.frames} must be 4k+1 for the Wan VAE (e.g. 81, 49, 17)")
+
+
+ModelConfig = Union[TinyModelConfig, WanModelConfig]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Optimisation, logging and checkpointing settings."""
+
+    steps: int = 1200
+    batch_size: int = 4       # per process
+    lr: float = 5e-4
+    warmup_steps: int = 100
+    min_lr_ratio: float = 0.1  # cosine floor as a fraction of lr
+    weight_decay: float = 0.01
+    betas: tuple[float, float] = (0.9, 0.95)
+    grad_clip: float = 1.0
+    ema_decay: float = 0.999
+    cond_dropout: float = 0.1  # probability of dropping the rendered streams and state (for guidance)
+    logit_mean: float = 0.0
+    logit_std: float = 1.0
+    log_every: int = 10
+    eval_every: int = 200
+    ckpt_every: int = 200
+    sample_every: int = 400
+    sample_steps: int = 20
+    seed: int = 0
+    grad_checkpointing: bool = False
+    bf16: bool = True          # autocast on GPU only
+    fsdp: bool = False         # FSDP2 sharding under torchrun (big backbone)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    model: ModelConfig
+    train: TrainConfig
+
+
+PRESETS: dict[str, RunConfig] = {
+    # ~2.6M parameters; about 1 h of training on 2 CPU cores at 64x112, 17 frames.
+    "tiny": RunConfig(TinyModelConfig(), TrainConfig()),
+    "wan14b": RunConfig(
+        WanModelConfig(),
+        TrainConfig(steps=3000, batch_size=1, lr=1e-4, warmup_steps=100, ema_decay=0.0, eval_every=500,
+                    ckpt_every=500, sample_every=1000, sample_steps=4, grad_checkpointing=True, fsdp=True)),
+}
+
+
+def resolution_shift(cfg: ModelConfig, height: int, width: int) -> float:
+    """The noise-level shift at ``height`` x ``width``: ``shift`` scaled by sqrt(pixels / reference)."""
+    ref_h, ref_w = cfg.shift_ref_hw
+    return cfg.shift * math.sqrt(height * width / (ref_h * ref_w))
+
+
+def model_config_from_dict(data: dict[str, Any]) -> ModelConfig:
+    """Rebuild a model config from its ``to_dict`` form."""
+    kind = data.get("backbone", "tiny")
+    classes = {"tiny": TinyModelConfig, "wan": WanModelConfig}
+    if kind not in classes:
+        raise WorldModelError(f"unknown backbone {kind!r}; choose one of {', '.join(classes)}")
+    return _build(classes[kind], data)
+
+
+def train_config_from_dict(data: dict[str, Any]) -> TrainConfig:
+    return _build(TrainConfig, data)
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """A JSON-ready dict of a config dataclass."""
+    return dataclasses.asdict(cfg)
+
+
+def replace(cfg: Any, **changes: Any) -> Any:
+    """``dataclasses.replace`` that ignores ``None`` values (unset command-line options)."""
+    return dataclasses.replace(cfg, **{k: v for k, v in changes.items() if v is not None})
+
+
+def load_run_config(name_or_path: str) -> RunConfig:
+    """A preset by name, or a YAML/JSON file ``{preset: NAME, model: {...}, train: {...}}``."""
+    if name_or_path in PRESETS:
+        return PRESETS[name_or_path]
+    path = Path(name_or_path)
+    if not path.is_file():
+        raise WorldModelError(f"config {name_or_path!r} is neither a preset ({', '.join(PRESETS)}) "
+                              "nor an existing .yaml/.json file")
+    data = _read_mapping(path)
+    base = PRESETS.get(data.get("preset", "tiny"))
+    if base is None:
+        raise WorldModelError(f"{path}: unknown preset {data['preset']!r}; choose one of {', '.join(PRESETS)}")
+    model = model_config_from_dict({**to_dict(base.model), **data.get("model", {})})
+    train = train_config_from_dict({**to_dict(base.train), **data.get("train", {})})
+    return RunConfig(model, train)
+
+
+def _read_mapping(path: Path) -> dict[str, Any]:
+    text = path.read_text()
+    if path.suffix.lower() in (".yaml", ".yml"):
+        import yaml  # only for YAML files
+
+        data = yaml.safe_load(text)
+    elif path.suffix.lower() == ".json":
+        data = json.loads(text)
+    else:
+        raise WorldModelError(f"{path}: config files must end in .yaml, .yml or .json")
+    if not isinstance(data, dict):
+        raise WorldModelError(f"{path}: expected a mapping with keys preset, model, train")
+    unknown = set(data) - {"preset", "model", "train"}
+    if unknown:
+        raise WorldModelError(f"{path}: unknown keys {', '.join(sorted(unknown))}; use preset, model, train")
+    return data
+
+
+def _build(cls: type, data: dict[str, Any]) -> Any:
+    names = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = set(data) - set(names)
+    if unknown:
+        raise WorldModelError(f"unknown {cls.__name__} fields {', '.join(sorted(unknown))}; "
+                              f"valid: {', '.join(names)}")
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    return cls(**values)

@@ -1,0 +1,119 @@
+"""The training-example format (one ``.npz`` per clip) and a Dataset over a directory of clips."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch.utils.data import Dataset
+
+from worldmodel.errors import WorldModelError
+from worldmodel.layouts import RENDERED_STREAMS, STATIC_STREAM, Layout, check_streams
+
+SPLITS = ("train", "heldout")
+IMAGE_KEYS = ("video", STATIC_STREAM, *RENDERED_STREAMS)
+
+
+def save_clip(path: str | os.PathLike, *, video: np.ndarray, static_rgb: np.ndarray,
+              robot_rgb: np.ndarray | None = None, eef_depth: np.ndarray | None = None,
+              scene_depth: np.ndarray | None = None, state: np.ndarray | None = None,
+              text: str = "", split: str = "train", episode: str = "") -> None:
+    """Validate and write one training clip atomically.
+
+    Image arrays are (T, H, W, 3) uint8 (depth already encoded as an image); ``state`` is (T, D).
+    """
+    images = {"video": video, STATIC_STREAM: static_rgb, "robot_rgb": robot_rgb,
+              "eef_depth": eef_depth, "scene_depth": scene_depth}
+    arrays: dict[str, np.ndarray] = {}
+    for key, value in images.items():
+        if value is None:
+            continue
+        value = np.asarray(value)
+        if value.dtype != np.uint8 or value.ndim != 4 or value.shape[-1] != 3:
+            raise WorldModelError(f"{key} must be (T, H, W, 3) uint8, got {value.shape} {value.dtype}")
+        if value.shape != np.shape(video):
+            raise WorldModelError(f"{key} has shape {value.shape} but video has {np.shape(video)}; "
+                                  "all streams must be aligned frame by frame")
+        arrays[key] = value
+    n_frames = arrays["video"].shape[0]
+    state = np.zeros((n_frames, 0), np.float32) if state is None else np.asarray(state, np.float32)
+    if state.ndim != 2 or state.shape[0] != n_frames or not np.isfinite(state).all():
+        raise WorldModelError(f"state must be finite (T={n_frames}, D) float32, got {state.shape}")
+    if split not in SPLITS:
+        raise WorldModelError(f"split {split!r} is not one of {', '.join(SPLITS)}")
+    arrays.update(state=state, text=np.str_(text), split=np.str_(split), episode=np.str_(episode))
+    _atomic_savez(Path(path), arrays)
+
+
+def _atomic_savez(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp.npz", dir=path.parent)
+    os.close(fd)
+    try:
+        np.savez_compressed(tmp, **arrays)
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
+def load_clip(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Every array of one clip file (pickles refused)."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {key: data[key] for key in data.files}
+    except (OSError, ValueError, EOFError) as exc:
+        raise WorldModelError(f"{path}: not a readable clip .npz ({exc})") from None
+
+
+def to_unit_range(frames: np.ndarray) -> torch.Tensor:
+    """(T, H, W, 3) uint8 -> (3, T, H, W) float32 in [-1, 1]."""
+    return torch.from_numpy(np.ascontiguousarray(frames)).permute(3, 0, 1, 2).float().div(127.5).sub(1.0)
+
+
+def to_uint8(video: torch.Tensor) -> np.ndarray:
+    """(3, T, H, W) in [-1, 1] -> (T, H, W, 3) uint8."""
+    scaled = ((video.float().clamp(-1, 1) + 1.0) * 127.5).round().to(torch.uint8)
+    return scaled.permute(1, 2, 3, 0).cpu().numpy()
+
+
+class ClipDataset(Dataset):
+    """Clips of one split in a directory (recursively, sorted by path), as tensors for ``layout``.
+
+    An item is ``{"video": (3,T,H,W), "streams": (3S,T,H,W), "state": (T,D)}``: images in [-1, 1],
+    streams in ``layout.required`` order (static RGB first).
+    """
+
+    def __init__(self, root: str | os.PathLike, split: str, layout: Layout):
+        if split not in SPLITS:
+            raise WorldModelError(f"split {split!r} is not one of {', '.join(SPLITS)}")
+        root = Path(root)
+        if not root.is_dir():
+            raise WorldModelError(f"{root}: no such clips directory; make one with `h2r prepare`")
+        self.layout = layout
+        self.paths = [p for p in sorted(root.rglob("*.npz")) if _split_of(p) == split]
+        if not self.paths:
+            raise WorldModelError(f"{root}: no {split!r} clips (*.npz written by worldmodel.data.save_clip)")
+        first = load_clip(self.paths[0])
+        check_streams(layout, {k for k in IMAGE_KEYS if k in first}, f"clip {self.paths[0].name}")
+        self.shape = tuple(first["video"].shape)  # (T, H, W, 3)
+        self.state_dim = int(first["state"].shape[1])
+
+    def __len__(self) -> int:
+        return len(self.paths)
+
+    def __getitem__(self, index: int) -> dict[str, torch.Tensor]:
+        clip = load_clip(self.paths[index])
+        if tuple(clip["video"].shape) != self.shape:
+            raise WorldModelError(f"{self.paths[index]}: video shape {clip['video'].shape} differs from "
+                                  f"{self.shape} of the first clip; prepare all clips at one size")
+        streams = torch.cat([to_unit_range(clip[name]) for name in self.layout.required], dim=0)
+        return {"video": to_unit_range(clip["video"]), "streams": streams,
+                "state": torch.from_numpy(clip["state"].astype(np.float32))}
+
+
+def _split_of(path: Path) -> str:
+    with np.load(path, allow_pickle=False) as data:
+        return str(data["split"]) if "split" in data.files else "train"

@@ -1,0 +1,255 @@
+"""Training loop: rectified flow with AdamW, warm-up + cosine, clipping, EMA, DDP/FSDP2, resume.
+
+Every random choice for one training sample (clip, temporal crop, noise level, noise, condition
+dropout) comes from a generator seeded by ``(seed, global sample index)``. The data order is
+therefore a function of the step alone, a resumed run repeats the uninterrupted one, and N ranks
+with batch B see exactly the samples one process with batch N*B sees.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+import torch.nn.functional as F
+from safetensors.torch import load_file
+from torch import nn
+
+from worldmodel import distributed
+from worldmodel.checkpoint import CHECKPOINT_DIR, build_model, load_trained_state, read_meta, save_checkpoint
+from worldmodel.config import RunConfig, TrainConfig, replace, resolution_shift
+from worldmodel.data import ClipDataset, to_uint8
+from worldmodel.errors import WorldModelError
+from worldmodel.flow import euler_sample, noisy_and_target, sample_training_sigma, sampling_sigmas
+from worldmodel.layouts import get_layout
+
+METRICS_FILE = "metrics.jsonl"
+_HELDOUT_KEY = 1 << 40  # sample-index offset so held-out noise never coincides with training noise
+
+
+@dataclass(frozen=True)
+class Callbacks:
+    """Hooks for the caller (progress, sample videos); called on rank 0 only."""
+
+    on_log: Callable[[dict[str, Any]], None] | None = None
+    on_sample: Callable[[int, np.ndarray, np.ndarray], None] | None = None  # step, generated, target
+
+
+def lr_at(step: int, cfg: TrainConfig) -> float:
+    """Linear warm-up to ``lr``, then cosine decay to ``min_lr_ratio * lr`` at ``steps``."""
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    progress = min(1.0, (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps))
+    floor = cfg.min_lr_ratio * cfg.lr
+    return floor + 0.5 * (cfg.lr - floor) * (1 + math.cos(math.pi * progress))
+
+
+def sample_generator(seed: int, index: int) -> torch.Generator:
+    return torch.Generator().manual_seed((seed * 1_000_003 + index) % (1 << 63))
+
+
+def make_batch(dataset: ClipDataset, indices: list[int], frames: int, cfg: TrainConfig,
+               train: bool) -> dict[str, Any]:
+    """Load and crop the samples with global indices ``indices``; attach their generators."""
+    videos, streams, states, gens = [], [], [], []
+    n = len(dataset)
+    for k in indices:
+        gen = sample_generator(cfg.seed, k)
+        clip_index = int(_permutation(cfg.seed, k // n, n)[k % n]) if train else k % n
+        item = dataset[clip_index]
+        t_total = item["video"].shape[1]
+        start = int(torch.randint(t_total - frames + 1, (), generator=gen)) if train else 0
+        videos.append(item["video"][:, start:start + frames])
+        streams.append(item["streams"][:, start:start + frames])
+        states.append(item["state"][start:start + frames])
+        gens.append(gen)
+    return {"video": torch.stack(videos), "streams": torch.stack(streams), "state": torch.stack(states),
+            "generators": gens}
+
+
+def _permutation(seed: int, epoch: int, n: int) -> torch.Tensor:
+    return torch.randperm(n, generator=torch.Generator().manual_seed(seed * 7919 + epoch))
+
+
+def flow_loss(model: nn.Module, core: nn.Module, batch: dict[str, Any], cfg: TrainConfig,
+              shift: float, device: torch.device, dropout: float) -> torch.Tensor:
+    """Mean squared velocity error of one batch (noise and dropout from the per-sample generators)."""
+    with torch.no_grad():
+        z0, cond = core.encode(batch["video"].to(device), batch["streams"].to(device))
+    gens = batch["generators"]
+    sigma = torch.stack([sample_training_sigma(g, cfg.logit_mean, cfg.logit_std, shift) for g in gens])
+    noise = torch.stack([torch.randn(z0.shape[1:], generator=g) for g in gens]).to(device, z0.dtype)
+    keep = torch.stack([torch.rand((), generator=g) >= dropout for g in gens]).to(device)
+    cond, state = core.drop_conditions(cond, batch["state"].to(device), keep)
+    sigma = sigma.to(device)
+    z_s, target = noisy_and_target(z0, noise, sigma)
+    with torch.autocast("cuda", torch.bfloat16, enabled=device.type == "cuda" and cfg.bf16):
+        v = model(z_s, sigma, cond, state)
+    return F.mse_loss(v.float(), target.float())
+
+
+class EMA:
+    """An exponential moving average of a model's floating-point parameters (a full copy)."""
+
+    def __init__(self, model: nn.Module, decay: float):
+        self.decay = decay
+        self.model = copy.deepcopy(model).eval().requires_grad_(False)
+
+    @torch.no_grad()
+    def update(self, model: nn.Module, step: int) -> None:
+        decay = min(self.decay, (1 + step) / (10 + step))
+        for ema_p, p in zip(self.model.parameters(), model.parameters()):
+            ema_p.lerp_(p.detach(), 1 - decay)
+
+
+def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLike, resume: bool = False,
+          callbacks: Callbacks = Callbacks(), code_version: str = "") -> Path:
+    """Train ``run`` on the clips in ``data_dir``; checkpoints and metrics go to ``out_dir``.
+
+    Launch under ``torchrun`` for data parallelism (DDP; FSDP2 when ``run.train.fsdp``).
+    Returns the final checkpoint directory.
+    """
+    rank, world, device = distributed.setup()
+    cfg = run.train
+    out_dir = Path(out_dir)
+    layout = get_layout(run.model.layout)
+    train_set = ClipDataset(data_dir, "train", layout)
+    heldout = _optional_split(data_dir, "heldout", layout)
+    model_cfg = _fit_to_data(run.model, train_set)
+    core = build_model(model_cfg).to(device)
+    core.grad_checkpointing = cfg.grad_checkpointing
+    trainable = [p for p in core.parameters() if p.requires_grad]
+    ema = EMA(core, cfg.ema_decay) if cfg.ema_decay > 0 else None
+    if ema is not None and cfg.fsdp and world > 1:
+        raise WorldModelError("EMA is not supported with FSDP; set train.ema_decay: 0 for sharded runs")
+    model = distributed.wrap(core, cfg.fsdp, world, device)
+    optimizer = torch.optim.AdamW(trainable, lr=cfg.lr, betas=cfg.betas, weight_decay=cfg.weight_decay)
+    start = _restore(out_dir, core, model, optimizer, ema) if resume else 0
+    if rank == 0:
+        _trim_metrics(out_dir / METRICS_FILE, start)
+    shift = resolution_shift(model_cfg, model_cfg.height, model_cfg.width)
+    global_batch = cfg.batch_size * world
+    model.train()
+    for step in range(start, cfg.steps):
+        for group in optimizer.param_groups:
+            group["lr"] = lr_at(step, cfg)
+        first = step * global_batch + rank * cfg.batch_size
+        batch = make_batch(train_set, list(range(first, first + cfg.batch_size)), model_cfg.frames, cfg, True)
+        loss = flow_loss(model, core, batch, cfg, shift, device, cfg.cond_dropout)
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(trainable, cfg.grad_clip)
+        optimizer.step()
+        if ema is not None:
+            ema.update(core, step)
+        done = step + 1
+        record: dict[str, Any] = {"step": done, "loss": distributed.mean(loss.detach()),
+                                  "lr": optimizer.param_groups[0]["lr"], "grad_norm": float(grad_norm)}
+        if heldout is not None and (done % cfg.eval_every == 0 or done == cfg.steps):
+            record["heldout_loss"] = heldout_loss(ema.model if ema else model, core, heldout, model_cfg.frames,
+                                                  cfg, shift, device)
+        if rank == 0 and (done % cfg.log_every == 0 or "heldout_loss" in record or done == cfg.steps):
+            _append_metrics(out_dir / METRICS_FILE, record)
+        if rank == 0 and callbacks.on_log:
+            callbacks.on_log(record)
+        if callbacks.on_sample and done % cfg.sample_every == 0 and (heldout or train_set):
+            _sample_preview(ema.model if ema else model, core, heldout or train_set, cfg, shift, device,
+                            done, callbacks.on_sample if rank == 0 else None)
+        if done % cfg.ckpt_every == 0 or done == cfg.steps:
+            _save(out_dir, core, model, optimizer, ema, cfg, done, code_version, rank)
+    distributed.barrier()
+    return out_dir / CHECKPOINT_DIR
+
+
+def _fit_to_data(model_cfg: Any, data: ClipDataset) -> Any:
+    t, h, w, _ = data.shape
+    if (h, w) != (model_cfg.height, model_cfg.width) or t < model_cfg.frames:
+        raise WorldModelError(f"clips are {t}x{h}x{w} (frames x height x width) but the model expects at least "
+                              f"{model_cfg.frames}x{model_cfg.height}x{model_cfg.width}; prepare clips at "
+                              "that size or set model height/width/frames in a config file")
+    return replace(model_cfg, state_dim=data.state_dim) if get_layout(model_cfg.layout).uses_state else model_cfg
+
+
+def _optional_split(root: str | os.PathLike, split: str, layout: Any) -> ClipDataset | None:
+    try:
+        return ClipDataset(root, split, layout)
+    except WorldModelError as exc:
+        if f"no {split!r} clips" in str(exc):
+            return None
+        raise
+
+
+@torch.no_grad()
+def heldout_loss(model: nn.Module, core: nn.Module, data: ClipDataset, frames: int, cfg: TrainConfig,
+                 shift: float, device: torch.device) -> float:
+    """Flow loss over every held-out clip with fixed noise, so evaluations are comparable over time."""
+    was_training = model.training
+    model.eval()
+    losses = []
+    for start in range(0, len(data), cfg.batch_size):
+        indices = [_HELDOUT_KEY + i for i in range(start, min(len(data), start + cfg.batch_size))]
+        batch = make_batch(data, indices, frames, cfg, train=False)
+        losses.append(float(flow_loss(model, core, batch, cfg, shift, device, 0.0)) * len(indices))
+    model.train(was_training)
+    return sum(losses) / len(data)
+
+
+def _sample_preview(model: nn.Module, core: nn.Module, data: ClipDataset, cfg: TrainConfig, shift: float,
+                    device: torch.device, step: int, report: Callable | None) -> None:
+    batch = make_batch(data, [_HELDOUT_KEY], core.config.frames, cfg, train=False)
+    z0, cond = core.encode(batch["video"].to(device), batch["streams"].to(device))
+    noise = torch.randn(z0.shape, generator=torch.Generator().manual_seed(cfg.seed)).to(device, z0.dtype)
+    was_training = model.training
+    model.eval()
+    z = euler_sample(model, cond, batch["state"].to(device), noise, sampling_sigmas(cfg.sample_steps, shift))
+    model.train(was_training)
+    if report:
+        report(step, to_uint8(core.decode(z)[0]), to_uint8(batch["video"][0]))
+
+
+def _append_metrics(path: Path, record: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("a") as f:
+        f.write(json.dumps(record) + "\n")
+
+
+def _trim_metrics(path: Path, last_step: int) -> None:
+    """Drop records after ``last_step`` (left by a run that died after its last checkpoint)."""
+    if not path.is_file():
+        return
+    kept = [line for line in path.read_text().splitlines() if line and json.loads(line)["step"] <= last_step]
+    path.write_text("".join(line + "\n" for line in kept))
+
+
+def _save(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer, ema: EMA | None,
+          cfg: TrainConfig, step: int, code_version: str, rank: int) -> None:
+    weights, opt_tensors, opt_meta = distributed.full_train_state(core, model, optimizer)
+    if rank == 0:
+        state = {**{f"model/{k}": v for k, v in weights.items()}, **opt_tensors}
+        save_checkpoint(out_dir / CHECKPOINT_DIR, ema.model if ema else core, cfg, step, code_version,
+                        state, opt_meta)
+    distributed.barrier()
+
+
+def _restore(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer,
+             ema: EMA | None) -> int:
+    directory = out_dir / CHECKPOINT_DIR
+    if not (directory / "train_state.safetensors").is_file():
+        raise WorldModelError(f"{out_dir}: nothing to resume (no {CHECKPOINT_DIR}/train_state.safetensors); "
+                              "drop --resume to start a new run")
+    meta = read_meta(directory)
+    state = load_file(str(directory / "train_state.safetensors"))
+    opt_meta = json.loads((directory / "train_state.json").read_text())
+    distributed.load_train_state(core, model, optimizer, state, opt_meta)
+    if ema is not None:
+        load_trained_state(ema.model, load_file(str(directory / "model.safetensors")), directory)
+    return int(meta["step"])
