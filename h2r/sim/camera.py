@@ -1,0 +1,84 @@
+"""Simulated cameras: OpenCV poses and intrinsics, and their MuJoCo counterparts.
+
+A MuJoCo camera looks along its -z axis with y up; OpenCV looks along +z with y down, so
+``R_world_cv = R_world_mj @ diag(1, -1, -1)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+CV_FROM_MJ = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class CameraPath:
+    """A camera orbiting ``target_m`` (world), from ``azimuth_start`` to ``azimuth_end`` over the episode.
+
+    Angles are radians; azimuth 0 looks from +x toward the robot; a fixed camera has start == end.
+    """
+
+    name: str
+    target_m: tuple[float, float, float]
+    distance_m: float
+    elevation: float
+    azimuth_start: float
+    azimuth_end: float
+    fovy: float
+
+    @property
+    def moving(self) -> bool:
+        return self.azimuth_start != self.azimuth_end
+
+    def poses(self, n_frames: int) -> np.ndarray:
+        """Per-frame ``T_world_cam`` (n_frames, 4, 4), OpenCV convention, smooth (cosine) azimuth sweep."""
+        s = 0.5 - 0.5 * np.cos(np.linspace(0.0, math.pi, n_frames))
+        azimuths = self.azimuth_start + (self.azimuth_end - self.azimuth_start) * s
+        target = np.asarray(self.target_m)
+        out = np.empty((n_frames, 4, 4))
+        for i, az in enumerate(azimuths):
+            direction = np.array([math.cos(az) * math.cos(self.elevation),
+                                  math.sin(az) * math.cos(self.elevation), math.sin(self.elevation)])
+            out[i] = look_at(target + self.distance_m * direction, target)
+        return out
+
+
+def look_at(eye_m: np.ndarray, target_m: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+    """``T_world_cam`` (4, 4) of an OpenCV camera at ``eye_m`` looking at ``target_m`` with no roll."""
+    z = target_m - eye_m
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, up)
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)
+    T = np.eye(4)
+    T[:3, :3] = np.stack([x, y, z], axis=1)
+    T[:3, 3] = eye_m
+    return T
+
+
+def intrinsics(fovy: float, height: int, width: int) -> np.ndarray:
+    """``K`` (3, 3) of a MuJoCo camera with vertical field of view ``fovy`` (rad), square pixels.
+
+    Pixel centres are at integer coordinates (OpenCV), so the principal point is ((W-1)/2, (H-1)/2).
+    """
+    f = 0.5 * height / math.tan(0.5 * fovy)
+    return np.array([[f, 0.0, 0.5 * (width - 1)], [0.0, f, 0.5 * (height - 1)], [0.0, 0.0, 1.0]])
+
+
+def mujoco_pos_quat(T_world_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo camera ``pos`` and ``quat`` (w, x, y, z) of an OpenCV ``T_world_cam``."""
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, (T_world_cam[:3, :3] @ CV_FROM_MJ).reshape(-1))
+    return T_world_cam[:3, 3].copy(), quat
+
+
+def opencv_pose(data: mujoco.MjData, camera_id: int) -> np.ndarray:
+    """OpenCV ``T_world_cam`` (4, 4) of a MuJoCo camera in its current state."""
+    T = np.eye(4)
+    T[:3, :3] = data.cam_xmat[camera_id].reshape(3, 3) @ CV_FROM_MJ
+    T[:3, 3] = data.cam_xpos[camera_id]
+    return T
