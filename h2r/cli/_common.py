@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import argparse
 import json
+import re
 import sys
 from typing import Any
 
@@ -18,3 +20,11 @@ def progress_bar(total: int | None, desc: str, unit: str = "it") -> tqdm:
 def print_json(obj: Any) -> None:
     """Print one JSON document on stdout."""
     print(json.dumps(obj, indent=2, default=str))
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """An argparse type for image sizes written ``HxW`` (e.g. ``480x832``) -> (H, W)."""
+    match = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not match or min(int(match[1]), int(match[2])) < 1:
+        raise argparse.ArgumentTypeError(f"size must be HxW with positive integers, e.g. 64x112 (got {text!r})")
+    return int(match[1]), int(match[2])
