@@ -1,0 +1,115 @@
+"""Visual meshes of a robot: loading (with colours), primitives, and the on-disk cache.
+
+The cache folder is ``$H2R_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/h2r`` or ``~/.cache/h2r``.
+Files in it are named by a content hash and written atomically, so concurrent runs are safe.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+import trimesh
+
+from h2r.errors import H2RError
+from h2r.io import atomic_file
+
+DEFAULT_RGBA = (0.75, 0.75, 0.78, 1.0)
+
+
+def cache_dir(*parts: str) -> Path:
+    """A folder under the h2r cache (created)."""
+    base = os.environ.get("H2R_CACHE_DIR") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "h2r"
+    folder = Path(base).joinpath(*parts)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def digest(*items: object) -> str:
+    """A short stable hash of the reprs of ``items`` (for cache keys)."""
+    return hashlib.sha256("\x1f".join(repr(i) for i in items).encode()).hexdigest()[:16]
+
+
+def file_digest(path: Path) -> str:
+    """A short hash of a file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def colored(mesh: trimesh.Trimesh, rgba: tuple[float, ...] | np.ndarray) -> trimesh.Trimesh:
+    """``mesh`` with every face set to one colour (RGBA in [0, 1])."""
+    mesh = mesh.copy()
+    mesh.visual = trimesh.visual.ColorVisuals(mesh, face_colors=np.round(np.asarray(rgba) * 255).astype(np.uint8))
+    return mesh
+
+
+@functools.lru_cache(maxsize=256)
+def _load_file(path: str) -> trimesh.Trimesh:
+    try:
+        loaded = trimesh.load(path, force="scene")
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise H2RError(f"{path}: cannot read mesh ({exc}); use an STL, OBJ, PLY or DAE file") from None
+    parts = []
+    for node in loaded.graph.nodes_geometry:
+        transform, name = loaded.graph[node]
+        geometry = loaded.geometry[name]
+        if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
+            continue
+        if geometry.visual.kind == "texture":  # one colour per part: the material's main colour
+            geometry = colored(geometry, np.asarray(geometry.visual.material.main_color) / 255.0)
+        else:
+            geometry = geometry.copy()
+        geometry.apply_transform(transform)
+        parts.append(geometry)
+    if not parts:
+        raise H2RError(f"{path}: mesh file has no triangles")
+    return trimesh.util.concatenate(parts) if len(parts) > 1 else parts[0]
+
+
+def _has_colors(mesh: trimesh.Trimesh) -> bool:
+    return mesh.visual.kind in ("vertex", "face")
+
+
+def geometry_mesh(obj: pin.GeometryObject) -> trimesh.Trimesh:
+    """A coloured triangle mesh, in the geometry's own frame, of one Pinocchio visual geometry."""
+    shape = obj.geometry
+    if isinstance(shape, coal.Box):
+        mesh = trimesh.creation.box(extents=2 * np.asarray(shape.halfSide))
+    elif isinstance(shape, coal.Cylinder):
+        mesh = trimesh.creation.cylinder(radius=shape.radius, height=2 * shape.halfLength)
+    elif isinstance(shape, coal.Capsule):
+        mesh = trimesh.creation.capsule(height=2 * shape.halfLength, radius=shape.radius)
+    elif isinstance(shape, coal.Sphere):
+        mesh = trimesh.creation.icosphere(subdivisions=2, radius=shape.radius)
+    elif obj.meshPath:
+        mesh = _load_file(obj.meshPath).copy()
+        mesh.apply_scale(np.asarray(obj.meshScale))
+    else:
+        raise H2RError(f"visual geometry {obj.name!r}: unsupported shape {type(shape).__name__}")
+    if obj.overrideMaterial or not _has_colors(mesh):
+        rgba = obj.meshColor if obj.overrideMaterial else DEFAULT_RGBA
+        mesh = colored(mesh, rgba)
+    return mesh
+
+
+def cached_mesh_file(mesh: trimesh.Trimesh, suffix: str = ".obj") -> Path:
+    """Write ``mesh`` (geometry only) into the cache under its content hash; returns the path."""
+    data = trimesh.exchange.export.export_mesh(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False),
+                                               file_type=suffix.lstrip("."))
+    data = data.encode() if isinstance(data, str) else data
+    path = cache_dir("meshes", hashlib.sha256(data).hexdigest()[:2]) / f"{hashlib.sha256(data).hexdigest()[:24]}{suffix}"
+    if not path.is_file():
+        with atomic_file(path) as tmp:
+            tmp.write_bytes(data)
+    return path
+
+
+def mean_rgba(mesh: trimesh.Trimesh) -> np.ndarray:
+    """The area-weighted mean face colour of a mesh, RGBA in [0, 1]."""
+    face_rgba = np.asarray(mesh.visual.face_colors, dtype=np.float64) / 255.0  # (F, 4)
+    weights = mesh.area_faces / max(mesh.area_faces.sum(), 1e-12)
+    return weights @ face_rgba
