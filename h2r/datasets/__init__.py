@@ -1,0 +1,1 @@
+"""Loaders for real datasets (into h2r formats)."""

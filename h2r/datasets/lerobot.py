@@ -1,0 +1,169 @@
+"""LeRobotDataset folders (v3.0 and v2.1): actions, joint states and one camera's video per episode.
+
+Keys are user-given (``LeRobotKeys``); the camera calibration (intrinsics ``K`` and ``T_cam_base``) comes
+from a JSON file, since LeRobot stores none (DROID's port has extrinsics only). Facts: reference/datasets.md.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import imageio.v2 as imageio
+import numpy as np
+
+from h2r.errors import H2RError
+
+VERSIONS = ("v2.1", "v3.0")
+
+
+@dataclass(frozen=True)
+class LeRobotKeys:
+    """Which features hold the actions, the joint states and the camera video; optional column slices."""
+
+    action: str = "action"
+    state: str = "observation.state"
+    video: str = "observation.images.main"
+    columns: tuple[int, int] | None = None  # [start, stop) of action/state columns to keep, e.g. (0, 8)
+
+
+@dataclass(frozen=True)
+class LeRobotEpisode:
+    """One episode: ``actions``/``q`` (T, D) float64, ``rgb`` (T, H, W, 3) uint8, camera ``K`` and ``T_cam_base``."""
+
+    index: int
+    actions: np.ndarray
+    q: np.ndarray
+    rgb: np.ndarray
+    fps: float
+    text: str
+    K: np.ndarray
+    T_cam_base: np.ndarray
+
+
+def _parquet():
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        raise H2RError("reading LeRobot datasets needs pyarrow; pip install 'h2r[lerobot]'") from None
+    return pq
+
+
+def load_calibration(path: str | os.PathLike, video_key: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(K (3,3), T_cam_base (4,4))`` from JSON: ``{"K", "T_cam_base"|"T_base_cam"}``, top level or per video key."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise H2RError(f"{path}: cannot read camera calibration JSON ({exc})") from None
+    entry = doc.get(video_key, doc) if isinstance(doc, dict) else {}
+    try:
+        K = np.asarray(entry["K"], float).reshape(3, 3)
+        if "T_cam_base" in entry:
+            T_cam_base = np.asarray(entry["T_cam_base"], float).reshape(4, 4)
+        else:
+            T_cam_base = np.linalg.inv(np.asarray(entry["T_base_cam"], float).reshape(4, 4))
+    except (KeyError, ValueError, TypeError):
+        raise H2RError(f"{path}: calibration needs 'K' (3x3) and 'T_cam_base' or 'T_base_cam' (4x4), at the top "
+                       f"level or under {video_key!r}") from None
+    return K, T_cam_base
+
+
+class LeRobotDataset:
+    """A LeRobotDataset folder: ``meta/info.json``, parquet data, one mp4 per camera (per episode or per file)."""
+
+    def __init__(self, root: str | os.PathLike, keys: LeRobotKeys, calibration: str | os.PathLike,
+                 fps: float | None = None):
+        self.root, self.keys = Path(root), keys
+        info_path = self.root / "meta" / "info.json"
+        if not info_path.is_file():
+            raise H2RError(f"{self.root}: not a LeRobot dataset (no meta/info.json)")
+        self.info = json.loads(info_path.read_text())
+        self.version = str(self.info.get("codebase_version", ""))
+        if self.version not in VERSIONS:
+            raise H2RError(f"{self.root}: LeRobot codebase_version {self.version!r} unsupported; "
+                           f"choose a dataset of version {' or '.join(VERSIONS)}")
+        self.fps = float(self.info["fps"])
+        if fps is not None and abs(fps - self.fps) > 1e-6:
+            raise H2RError(f"{self.root}: dataset fps is {self.fps:g}, expected {fps:g}; pass the dataset's fps")
+        features = self.info.get("features", {})
+        for role, key in (("action", keys.action), ("state", keys.state), ("video", keys.video)):
+            if key not in features:
+                raise H2RError(f"{self.root}: no feature {key!r} for the {role}; available: {', '.join(features)}")
+        if features[keys.video].get("dtype") != "video":
+            raise H2RError(f"{self.root}: feature {keys.video!r} is not a video; choose one with dtype 'video'")
+        self.K, self.T_cam_base = load_calibration(calibration, keys.video)
+        self.meta = self._episode_meta()
+
+    def _episode_meta(self) -> dict[int, dict[str, Any]]:
+        if self.version == "v2.1":
+            lines = (self.root / "meta" / "episodes.jsonl").read_text().splitlines()
+            rows = [json.loads(line) for line in lines if line.strip()]
+        else:
+            pq = _parquet()
+            files = sorted((self.root / "meta" / "episodes").glob("chunk-*/file-*.parquet"))
+            rows = [row for f in files for row in pq.read_table(f).to_pylist()]
+        return {int(r["episode_index"]): r for r in rows}
+
+    def episode_indices(self) -> list[int]:
+        return sorted(self.meta)
+
+    def _rows_and_video(self, index: int) -> tuple[dict[str, np.ndarray], Path, int]:
+        """(parquet columns of the episode, video file, first video frame of the episode)."""
+        pq, meta, chunks = _parquet(), self.meta[index], int(self.info.get("chunks_size", 1000))
+        if self.version == "v2.1":
+            fmt = {"episode_chunk": index // chunks, "episode_index": index, "video_key": self.keys.video}
+            table = pq.read_table(self.root / self.info["data_path"].format(**fmt))
+            return {c: table[c].to_numpy(zero_copy_only=False) for c in table.column_names}, \
+                self.root / self.info["video_path"].format(**fmt), 0
+        data = self.root / self.info["data_path"].format(chunk_index=meta["data/chunk_index"],
+                                                          file_index=meta["data/file_index"])
+        table = pq.read_table(data)
+        cols = {c: table[c].to_numpy(zero_copy_only=False) for c in table.column_names}
+        keep = cols["episode_index"] == index
+        vk = f"videos/{self.keys.video}"
+        video = self.root / self.info["video_path"].format(video_key=self.keys.video, chunk_index=meta[f"{vk}/chunk_index"],
+                                                           file_index=meta[f"{vk}/file_index"])
+        return {c: v[keep] for c, v in cols.items()}, video, int(round(meta[f"{vk}/from_timestamp"] * self.fps))
+
+    def _column(self, cols: dict[str, np.ndarray], key: str, index: int) -> np.ndarray:
+        if key not in cols:
+            raise H2RError(f"{self.root}: episode {index} data lacks column {key!r}; available: {', '.join(cols)}")
+        values = np.stack([np.asarray(v, float).reshape(-1) for v in cols[key]])
+        return values if self.keys.columns is None else values[:, slice(*self.keys.columns)]
+
+    def _read_video(self, path: Path, start: int, n: int, index: int) -> np.ndarray:
+        if not path.is_file():
+            raise H2RError(f"{self.root}: episode {index} video {path.relative_to(self.root)} is missing")
+        with imageio.get_reader(path, format="FFMPEG") as reader:
+            video_fps = float(reader.get_meta_data().get("fps", self.fps))
+            if abs(video_fps - self.fps) > 0.01:
+                raise H2RError(f"{path}: video runs at {video_fps:g} fps but meta/info.json says {self.fps:g}; "
+                               "re-encode the video or fix info.json")
+            frames = [f for i, f in enumerate(reader) if start <= i < start + n]
+        if len(frames) < n:
+            raise H2RError(f"{path}: episode {index} has {n} data rows but only {len(frames)} video frames; "
+                           "the video is truncated, re-export the episode")
+        return np.stack(frames)[..., :3].astype(np.uint8)
+
+    def load_episode(self, index: int) -> LeRobotEpisode:
+        """Episode ``index`` with its actions, joint states, video frames and calibration."""
+        if index not in self.meta:
+            raise H2RError(f"{self.root}: no episode {index}; episodes are {self.episode_indices()[:10]}...")
+        cols, video, start = self._rows_and_video(index)
+        order = np.argsort(cols["frame_index"])
+        cols = {c: v[order] for c, v in cols.items()}
+        if "timestamp" in cols and len(cols["timestamp"]) > 1:
+            dt = np.diff(np.asarray(cols["timestamp"], float))
+            if np.max(np.abs(dt - 1.0 / self.fps)) > 1e-3:
+                raise H2RError(f"{self.root}: episode {index} timestamps step by {np.median(dt):.4g} s, not "
+                               f"1/fps = {1 / self.fps:.4g} s; fix fps in meta/info.json")
+        n = len(cols["frame_index"])
+        tasks = self.meta[index].get("tasks") or [""]
+        return LeRobotEpisode(index=index, actions=self._column(cols, self.keys.action, index),
+                              q=self._column(cols, self.keys.state, index),
+                              rgb=self._read_video(video, start, n, index), fps=self.fps,
+                              text=str(tasks[0]), K=self.K, T_cam_base=self.T_cam_base)

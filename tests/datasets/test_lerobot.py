@@ -1,0 +1,152 @@
+"""LeRobotDataset v3.0 / v2.1 loader on fixture folders written in the exact upstream layout."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+
+pa = pytest.importorskip("pyarrow")
+pq = pytest.importorskip("pyarrow.parquet")
+
+from h2r.datasets.lerobot import LeRobotDataset, LeRobotKeys  # noqa: E402
+from h2r.errors import H2RError  # noqa: E402
+
+FPS, H, W, D = 15, 32, 48, 8
+LENGTHS = (6, 9)
+VIDEO = "observation.images.exterior_1_left"
+KEYS = LeRobotKeys(action="action", state="observation.state", video=VIDEO)
+
+
+def _frames(episode: int, n: int) -> np.ndarray:
+    """Flat grey frames whose level encodes (episode, frame), robust to lossy encoding."""
+    levels = 40 + 100 * episode + 10 * np.arange(n)
+    return np.broadcast_to(levels[:, None, None, None], (n, H, W, 3)).astype(np.uint8)
+
+
+def _signal(episode: int, n: int, offset: float) -> np.ndarray:
+    return (offset + episode + 0.01 * np.arange(n)[:, None] + 0.1 * np.arange(D)[None]).astype(np.float32)
+
+
+def _write_video(path: Path, frames: np.ndarray, fps: float = FPS) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imageio.mimwrite(path, list(frames), fps=fps, codec="libx264", macro_block_size=1, format="FFMPEG",
+                     output_params=["-crf", "0"])
+
+
+def _table(episode: int, n: int, first_index: int) -> dict:
+    return {"timestamp": (np.arange(n) / FPS).astype(np.float32), "frame_index": np.arange(n),
+            "episode_index": np.full(n, episode), "index": first_index + np.arange(n), "task_index": np.zeros(n, int),
+            "observation.state": list(_signal(episode, n, 0.0)), "action": list(_signal(episode, n, 0.5))}
+
+
+def _info(version: str, **paths: str) -> dict:
+    vec = {"dtype": "float32", "shape": [D], "names": [f"j{i}" for i in range(D)], "fps": FPS}
+    return {"codebase_version": version, "robot_type": "Franka", "fps": FPS, "chunks_size": 1000,
+            "total_episodes": len(LENGTHS), "total_frames": sum(LENGTHS), "total_tasks": 1, "splits": {"train": "0:2"},
+            "features": {"observation.state": vec, "action": vec, "timestamp": {"dtype": "float32", "shape": [1]},
+                         VIDEO: {"dtype": "video", "shape": [H, W, 3], "names": ["height", "width", "channels"],
+                                 "info": {"video.fps": FPS, "video.codec": "h264"}}}, **paths}
+
+
+def write_v30(root: Path, video_lengths: tuple[int, ...] = LENGTHS) -> Path:
+    (root / "meta" / "episodes" / "chunk-000").mkdir(parents=True)
+    info = _info("v3.0", data_path="data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
+                 video_path="videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4")
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+    cols: dict = {}
+    rows, start = [], 0
+    for ep, n in enumerate(LENGTHS):
+        for k, v in _table(ep, n, start).items():
+            cols.setdefault(k, []).extend(list(v))
+        rows.append({"episode_index": ep, "tasks": [f"task {ep}"], "length": n, "data/chunk_index": 0,
+                     "data/file_index": 0, "dataset_from_index": start, "dataset_to_index": start + n,
+                     f"videos/{VIDEO}/chunk_index": 0, f"videos/{VIDEO}/file_index": 0,
+                     f"videos/{VIDEO}/from_timestamp": start / FPS, f"videos/{VIDEO}/to_timestamp": (start + n) / FPS})
+        start += n
+    (root / "data" / "chunk-000").mkdir(parents=True)
+    pq.write_table(pa.table(cols), root / "data" / "chunk-000" / "file-000.parquet")
+    pq.write_table(pa.Table.from_pylist(rows), root / "meta" / "episodes" / "chunk-000" / "file-000.parquet")
+    frames = np.concatenate([_frames(ep, n) for ep, n in enumerate(video_lengths)])
+    _write_video(root / "videos" / VIDEO / "chunk-000" / "file-000.mp4", frames)
+    return root
+
+
+def write_v21(root: Path, video_fps: float = FPS) -> Path:
+    (root / "meta").mkdir(parents=True)
+    info = _info("v2.1", data_path="data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet",
+                 video_path="videos/chunk-{episode_chunk:03d}/{video_key}/episode_{episode_index:06d}.mp4")
+    (root / "meta" / "info.json").write_text(json.dumps(info))
+    episodes, start = [], 0
+    for ep, n in enumerate(LENGTHS):
+        path = root / "data" / "chunk-000" / f"episode_{ep:06d}.parquet"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        pq.write_table(pa.table(_table(ep, n, start)), path)
+        _write_video(root / "videos" / "chunk-000" / VIDEO / f"episode_{ep:06d}.mp4", _frames(ep, n), video_fps)
+        episodes.append(json.dumps({"episode_index": ep, "tasks": [f"task {ep}"], "length": n}))
+        start += n
+    (root / "meta" / "episodes.jsonl").write_text("\n".join(episodes) + "\n")
+    (root / "meta" / "tasks.jsonl").write_text(json.dumps({"task_index": 0, "task": "task 0"}) + "\n")
+    return root
+
+
+@pytest.fixture
+def calibration(tmp_path: Path) -> Path:
+    T_base_cam = np.eye(4)
+    T_base_cam[:3, 3] = [1.0, 0.2, 0.5]
+    path = tmp_path / "calib.json"
+    path.write_text(json.dumps({VIDEO: {"K": [[100, 0, 24], [0, 100, 16], [0, 0, 1]], "T_base_cam": T_base_cam.tolist()}}))
+    return path
+
+
+@pytest.mark.parametrize("writer", [write_v30, write_v21], ids=["v3.0", "v2.1"])
+def test_episodes_round_trip(tmp_path: Path, calibration: Path, writer) -> None:
+    ds = LeRobotDataset(writer(tmp_path / "ds"), KEYS, calibration, fps=FPS)
+    assert ds.episode_indices() == [0, 1]
+    for ep, n in enumerate(LENGTHS):
+        e = ds.load_episode(ep)
+        np.testing.assert_allclose(e.actions, _signal(ep, n, 0.5), atol=1e-6)
+        np.testing.assert_allclose(e.q, _signal(ep, n, 0.0), atol=1e-6)
+        assert e.rgb.shape == (n, H, W, 3) and e.rgb.dtype == np.uint8
+        np.testing.assert_allclose(e.rgb.reshape(n, -1).mean(axis=1), _frames(ep, n)[:, 0, 0, 0], atol=3)
+        assert e.text == f"task {ep}" and e.fps == FPS
+        np.testing.assert_allclose(e.T_cam_base[:3, 3], [-1.0, -0.2, -0.5])
+
+
+def test_column_slice(tmp_path: Path, calibration: Path) -> None:
+    keys = LeRobotKeys(action="action", state="observation.state", video=VIDEO, columns=(0, 7))
+    e = LeRobotDataset(write_v30(tmp_path / "ds"), keys, calibration).load_episode(1)
+    assert e.actions.shape == (LENGTHS[1], 7)
+
+
+def test_missing_key(tmp_path: Path, calibration: Path) -> None:
+    keys = LeRobotKeys(action="action", state="observation.state.joint_position", video=VIDEO)
+    with pytest.raises(H2RError, match="no feature 'observation.state.joint_position'.*available") as err:
+        LeRobotDataset(write_v30(tmp_path / "ds"), keys, calibration)
+    assert "\n" not in str(err.value)
+
+
+def test_wrong_fps(tmp_path: Path, calibration: Path) -> None:
+    root = write_v21(tmp_path / "ds")
+    with pytest.raises(H2RError, match="fps is 15, expected 16"):
+        LeRobotDataset(root, KEYS, calibration, fps=16)
+    bad = write_v21(tmp_path / "ds2", video_fps=30)
+    with pytest.raises(H2RError, match="video runs at 30 fps"):
+        LeRobotDataset(bad, KEYS, calibration).load_episode(0)
+
+
+def test_video_shorter_than_parquet(tmp_path: Path, calibration: Path) -> None:
+    ds = LeRobotDataset(write_v30(tmp_path / "ds", video_lengths=(LENGTHS[0], LENGTHS[1] - 3)), KEYS, calibration)
+    ds.load_episode(0)
+    with pytest.raises(H2RError, match="9 data rows but only 6 video frames"):
+        ds.load_episode(1)
+
+
+def test_bad_calibration(tmp_path: Path) -> None:
+    path = tmp_path / "calib.json"
+    path.write_text(json.dumps({"K": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}))
+    with pytest.raises(H2RError, match="'T_cam_base' or 'T_base_cam'"):
+        LeRobotDataset(write_v30(tmp_path / "ds"), KEYS, path)
