@@ -202,10 +202,10 @@ def _urdf(side: str, joints: list[_Joint], mesh_files: dict[str, Path], meshes: 
     links = [ROOT_LINK] + [j.child for j in joints]
     for name in links:
         link = ET.SubElement(robot, "link", name=name)
-        if name in mesh_files:
-            visual = ET.SubElement(link, "visual")
-            ET.SubElement(visual, "origin", xyz="0 0 0", rpy="0 0 0")
-            ET.SubElement(ET.SubElement(visual, "geometry"), "mesh", filename=str(mesh_files[name]))
+        for tag in ("visual", "collision") if name in mesh_files else ():
+            element = ET.SubElement(link, tag)
+            ET.SubElement(element, "origin", xyz="0 0 0", rpy="0 0 0")
+            ET.SubElement(ET.SubElement(element, "geometry"), "mesh", filename=str(mesh_files[name]))
         _inertial(link, meshes.get(name))
     for j in joints:
         joint = ET.SubElement(robot, "joint", name=j.name, type="fixed" if j.axis is None else "revolute")

@@ -96,12 +96,11 @@ def geometry_mesh(obj: pin.GeometryObject) -> trimesh.Trimesh:
     return mesh
 
 
-def cached_mesh_file(mesh: trimesh.Trimesh, suffix: str = ".obj") -> Path:
-    """Write ``mesh`` (geometry only) into the cache under its content hash; returns the path."""
-    data = trimesh.exchange.export.export_mesh(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False),
-                                               file_type=suffix.lstrip("."))
-    data = data.encode() if isinstance(data, str) else data
-    path = cache_dir("meshes", hashlib.sha256(data).hexdigest()[:2]) / f"{hashlib.sha256(data).hexdigest()[:24]}{suffix}"
+def cached_mesh_file(mesh: trimesh.Trimesh) -> Path:
+    """Write ``mesh`` (geometry only, binary STL) into the cache under its content hash; returns the path."""
+    data = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).export(file_type="stl")
+    name = hashlib.sha256(data).hexdigest()[:24]
+    path = cache_dir("meshes", name[:2]) / f"{name}.stl"
     if not path.is_file():
         with atomic_file(path) as tmp:
             tmp.write_bytes(data)

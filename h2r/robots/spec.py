@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 import trimesh
@@ -26,6 +27,7 @@ import trimesh
 from h2r.errors import H2RError
 from h2r.robots.batch_fk import BatchFK
 from h2r.robots.meshes import geometry_mesh
+from h2r.robots.mujoco_model import build_mujoco_spec
 
 
 @dataclass(frozen=True)
@@ -164,12 +166,10 @@ class Robot:
         T_base_joint = self._batch_fk(self.expand(q.reshape(-1, self.nq)))  # (T, njoints, 4, 4)
         return (T_base_joint[:, joints] @ T_joint_geom).reshape(*q.shape[:-1], len(joints), 4, 4)
 
-    def mujoco_spec(self):
-        """A ``mujoco.MjSpec`` of this robot (see ``h2r.robots.mujoco_model``)."""
-        from h2r.robots.mujoco_model import build_mujoco_spec
+    def mujoco_spec(self, collisions: bool = True) -> mujoco.MjSpec:
+        """A fresh ``mujoco.MjSpec`` of this robot (see ``h2r.robots.mujoco_model``), to edit or attach."""
+        return build_mujoco_spec(self, collisions)
 
-        return build_mujoco_spec(self)
-
-    def mujoco_model(self):
-        """A compiled ``mujoco.MjModel`` of this robot."""
-        return self.mujoco_spec().compile()
+    def mujoco_model(self, collisions: bool = True) -> mujoco.MjModel:
+        """A compiled ``mujoco.MjModel`` of this robot alone."""
+        return self.mujoco_spec(collisions).compile()
