@@ -15,6 +15,7 @@ import numpy as np
 from h2r.sim.binding import RobotBinding, substeps
 
 PREFIX = "robot/"
+SIGNALS = ("nominal", "raw", "logged")  # robot signals a clip can be rendered from
 
 
 def robot_only_model(robot: Any, timestep_s: float) -> mujoco.MjModel:

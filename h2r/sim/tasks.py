@@ -14,6 +14,7 @@ from h2r.sim.scene import SceneLayout, SceneObject
 
 TASKS = ("push", "pick_place", "reach", "failed_grasp")
 HOME_GRIP_M = np.array([0.42, 0.0, 0.32])
+HOME_YAW = math.pi / 2  # closing axis along world y: the wrist joint sits mid-range on a Panda
 
 
 @dataclass(frozen=True)
@@ -42,14 +43,14 @@ def _grasp_height(obj: SceneObject) -> float:
 
 
 def _wrap_half_turn(angle: float) -> float:
-    """The equivalent angle in [-pi/2, pi/2) (a two-finger grip is symmetric under a half turn)."""
-    return (angle + math.pi / 2) % math.pi - math.pi / 2
+    """The equivalent angle within a quarter turn of ``HOME_YAW`` (a two-finger grip is symmetric under a half turn)."""
+    return (angle - HOME_YAW + math.pi / 2) % math.pi - math.pi / 2 + HOME_YAW
 
 
 def _grip_yaw(obj: SceneObject) -> float:
-    """Closing-axis yaw across the narrower side of a box; 0 for round objects."""
+    """Closing-axis yaw across the narrower side of a box; ``HOME_YAW`` for round objects."""
     if obj.shape != "box":
-        return 0.0
+        return HOME_YAW
     return _wrap_half_turn(obj.yaw + (math.pi / 2 if obj.half_size_m[0] > obj.half_size_m[1] else 0.0))
 
 
@@ -70,7 +71,7 @@ def script_task(name: str, layout: SceneLayout, rng: np.random.Generator) -> Scr
     z = _grasp_height(obj)
     if name == "reach":
         target = np.r_[_free_xy(rng, layout, None), rng.uniform(0.18, 0.3)]
-        return ScriptedTask(name, "reach above the table", 0.0,
+        return ScriptedTask(name, "reach above the table", HOME_YAW,
                             (_wp(target, 0.0, 1.6), _wp(target, 0.0, 0.8), _wp(HOME_GRIP_M, 0.0, 1.6)))
     if name == "push":
         d = np.array([math.cos(a := rng.uniform(-math.pi, math.pi)), math.sin(a), 0.0])
@@ -114,7 +115,7 @@ class TaskScripter:
         self.approach_ee = np.array([0.0, 0.0, 1.0])  # palm convention: ee z = wrist -> fingers
         self.closing_ee = tips[-1] - tips[0]
         seed = self._with_hand(mid, self.hand_open)
-        self.home, err = self.ik.solve(top_down_pose(HOME_GRIP_M, 0.0, self.closing_ee, self.approach_ee), seed)
+        self.home, err = self.ik.solve(top_down_pose(HOME_GRIP_M, HOME_YAW, self.closing_ee, self.approach_ee), seed)
         if err > 1e-3:
             raise H2RError(f"robot {robot.name!r}: cannot reach the home pose above the table (IK error {err:.3g})")
 

@@ -1,0 +1,36 @@
+"""``h2r simdata``: generate simulated table-top robot episodes."""
+
+from __future__ import annotations
+
+import argparse
+
+from h2r.cli._common import parse_size, progress_bar
+from h2r.sim.dataset import generate_dataset
+from h2r.sim.episode import EpisodeConfig
+
+DEFAULT_ROBOT = "panda_gripper"
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("simdata", help="generate simulated table-top robot episodes (MuJoCo)",
+                              description="Scripted push / pick-and-place / reach / failed-grasp episodes with a "
+                                          "fixed and a moving camera, robot-free scene renders and logged states.")
+    p.add_argument("-o", "--output", required=True, help="output folder (one .npz + .mp4 per episode)")
+    p.add_argument("--episodes", type=int, required=True, help="number of episodes")
+    p.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name or YAML (default {DEFAULT_ROBOT})")
+    p.add_argument("--seed", type=int, default=0, help="master seed (episode i depends only on seed and i)")
+    p.add_argument("--size", type=parse_size, default=(64, 112), metavar="HxW", help="image size (default 64x112)")
+    p.add_argument("--frames", type=int, default=96, help="frames per episode (default 96)")
+    p.add_argument("--fps", type=float, default=16.0, help="frames per second (default 16)")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = EpisodeConfig(fps=args.fps, n_frames=args.frames, height=args.size[0], width=args.size[1])
+    with progress_bar(args.episodes, "simdata", unit="episode") as bar:
+        episodes = generate_dataset(args.output, args.episodes, args.robot, args.seed, cfg, args.workers,
+                                    on_episode=lambda _: bar.update(1))
+    contact = sum(e["contact_frames"] > 0 for e in episodes)
+    print(f"wrote {len(episodes)} episodes ({contact} with contact) to {args.output}")
+    return 0

@@ -1,0 +1,81 @@
+"""Simulated episode datasets on disk: one lossless ``.npz`` per episode plus an mp4 preview, in parallel."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import imageio.v2 as imageio
+import numpy as np
+
+from h2r.errors import H2RError
+from h2r.io import atomic_file, load_npz, save_json, save_npz
+from h2r.sim.episode import EpisodeConfig, generate_episode
+
+INDEX_FILE = "episodes.json"
+
+
+def episode_name(index: int) -> str:
+    return f"episode_{index:06d}"
+
+
+def save_preview(path: Path, arrays: dict[str, Any]) -> None:
+    """An H.264 mp4 of all cameras side by side (for people; the npz is the data)."""
+    frames = np.concatenate([arrays[f"{c}.rgb"] for c in arrays["cameras"]], axis=2)
+    with atomic_file(path, ".mp4") as tmp:
+        imageio.mimwrite(tmp, list(frames), fps=float(arrays["fps"]), codec="libx264", macro_block_size=1,
+                         format="FFMPEG")
+
+
+def load_episode(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Load one episode ``.npz`` and check it has the contract's keys."""
+    arrays = load_npz(path)
+    missing = [k for k in ("actions", "q", "fps", "cameras", "joint_names", "robot") if k not in arrays]
+    if missing:
+        raise H2RError(f"{path}: not a robot episode (missing {', '.join(missing)}); make one with `h2r simdata`")
+    return arrays
+
+
+def _make_episode(robot_name: str, seed: int, index: int, cfg: EpisodeConfig, out_dir: str) -> dict[str, Any]:
+    from h2r.robots import load_robot
+
+    arrays = generate_episode(load_robot(robot_name), seed, index, cfg)
+    out = Path(out_dir)
+    save_npz(out / f"{episode_name(index)}.npz", arrays)
+    save_preview(out / f"{episode_name(index)}.mp4", arrays)
+    return {"name": episode_name(index), "task": str(arrays["task"]), "frames": int(len(arrays["actions"])),
+            "contact_frames": int(np.sum(arrays["contact"])), "text": str(arrays["text"])}
+
+
+def generate_dataset(out_dir: str | os.PathLike, n_episodes: int, robot_name: str, seed: int = 0,
+                     cfg: EpisodeConfig = EpisodeConfig(), workers: int = 1,
+                     on_episode: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+    """Write episodes ``0..n_episodes-1`` and an index (``episodes.json``) to ``out_dir``.
+
+    Episode i depends only on (seed, i, cfg, robot), whatever the number of workers.
+    """
+    if n_episodes < 1:
+        raise H2RError(f"--episodes must be at least 1 (got {n_episodes})")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [(robot_name, seed, i, cfg, str(out)) for i in range(n_episodes)]
+    results: list[dict[str, Any]] = []
+    if workers <= 1:
+        for job in jobs:
+            results.append(_make_episode(*job))
+            if on_episode:
+                on_episode(results[-1])
+    else:
+        with cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for future in cf.as_completed([pool.submit(_make_episode, *job) for job in jobs]):
+                results.append(future.result())
+                if on_episode:
+                    on_episode(results[-1])
+    results.sort(key=lambda r: r["name"])
+    save_json(out / INDEX_FILE, {"robot": robot_name, "seed": seed, "config": asdict(cfg), "episodes": results})
+    return results
