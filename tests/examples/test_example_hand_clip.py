@@ -1,0 +1,125 @@
+"""The committed example clip and the script that makes it: camera conventions, depth, mask, keypoints."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco  # noqa: E402
+
+from h2r.formats.hand_clip import load_hand_clip  # noqa: E402
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("make_hand_clip", EXAMPLES / "make_hand_clip.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def clip():
+    return load_hand_clip(EXAMPLES / "hand_clip.npz")
+
+
+def _project(K: np.ndarray, points_cam: np.ndarray) -> np.ndarray:
+    uv = points_cam @ K.T
+    return uv[..., :2] / uv[..., 2:]
+
+
+def test_committed_clip_has_the_paper_timing_and_every_stream(clip):
+    assert (EXAMPLES / "hand_clip.npz").stat().st_size <= 8.5e6
+    assert clip.num_frames == 81 and clip.fps == 16.0 and clip.side == "right"
+    assert clip.rgb is not None and clip.depth is not None and clip.hand_mask is not None
+    assert clip.visible.all() and clip.text
+    assert 0.2 < clip.keypoints[..., 2].min() and clip.keypoints[..., 2].max() < 1.5
+    assert clip.hand_mask.any(axis=(1, 2)).all()
+
+
+def test_keypoints_project_into_the_hand_mask_unless_an_object_hides_them(clip):
+    height, width = clip.image_size
+    uv = np.rint(_project(clip.K, clip.keypoints)).astype(int)  # (T, 21, 2)
+    assert ((uv >= 0) & (uv < [width, height])).all()
+    frames = np.arange(clip.num_frames)[:, None]
+    in_mask = clip.hand_mask[frames, uv[..., 1], uv[..., 0]]
+    hidden = clip.depth[frames, uv[..., 1], uv[..., 0]] < clip.keypoints[..., 2] - 0.005
+    assert (in_mask | hidden).all()
+    assert in_mask.mean() > 0.85
+
+
+def test_depth_at_the_projected_wrist_is_just_in_front_of_it(clip):
+    uv = np.rint(_project(clip.K, clip.keypoints[:, 0])).astype(int)  # (T, 2)
+    frames = np.arange(clip.num_frames)
+    assert clip.hand_mask[frames, uv[:, 1], uv[:, 0]].all()
+    gap = clip.keypoints[:, 0, 2] - clip.depth[frames, uv[:, 1], uv[:, 0]]  # (T,)
+    # the wrist joint lies inside the wrist, a couple of cm behind the skin the camera sees
+    assert (gap > 0.01).all() and (gap < 0.045).all() and np.median(gap) < 0.03
+
+
+def test_camera_pose_intrinsics_and_depth_match_a_known_plane_and_sphere():
+    script = _script()
+    height, width, fovy = 60, 100, 50.0
+    camera_pos, target = np.array([0.3, -0.5, 0.6]), np.array([0.05, 0.1, 0.0])
+    z_axis = (camera_pos - target) / np.linalg.norm(camera_pos - target)  # MuJoCo looks along -z
+    x_axis = np.cross([0.0, 0.0, 1.0], z_axis)
+    x_axis /= np.linalg.norm(x_axis)
+    y_axis = np.cross(z_axis, x_axis)
+    sphere, radius = np.array([0.12, 0.05, 0.08]), 0.04
+    xml = f"""<mujoco><statistic extent="1" center="0 0 0"/><visual><map znear="0.02" zfar="8"/></visual>
+      <worldbody><light pos="0 0 2"/>
+      <camera name="c" pos="{' '.join(map(str, camera_pos))}" fovy="{fovy}"
+              xyaxes="{' '.join(map(str, x_axis))} {' '.join(map(str, y_axis))}"/>
+      <geom name="plane" type="plane" size="5 5 0.1"/>
+      <geom name="ball" type="sphere" pos="{' '.join(map(str, sphere))}" size="{radius}"/>
+      </worldbody></mujoco>"""
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    T_world_cam = script.camera_pose(data, "c")
+    K = script.intrinsics(height, width, fovy)
+    renderer = script.FrameRenderer(model, height, width, "c")
+    rgb, depth_m, geom_id = renderer.render(data)
+    renderer.close()
+
+    R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-9)
+    target_cam = R.T @ (target - t)  # the target is straight ahead (+z) in the OpenCV frame
+    np.testing.assert_allclose(target_cam[:2], 0.0, atol=1e-9)
+    assert target_cam[2] > 0
+    assert R[2, 1] < 0  # image "down" (+y) points down in the world
+
+    # the plane z = 0: depth along the optical axis from the ray through each pixel centre
+    v, u = np.mgrid[0:height, 0:width]
+    rays_cam = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u, float)], -1)
+    rays_world = rays_cam @ R.T
+    plane_depth = -t[2] / rays_world[..., 2]  # ray parameter = z in the camera frame (ray z = 1)
+    on_plane = geom_id == model.geom("plane").id
+    assert on_plane.mean() > 0.5
+    np.testing.assert_allclose(depth_m[on_plane], plane_depth[on_plane], rtol=2e-3, atol=1e-3)
+
+    ball = geom_id == model.geom("ball").id
+    centre_cam = R.T @ (sphere - t)
+    centre_uv = _project(K, centre_cam)
+    np.testing.assert_allclose([u[ball].mean(), v[ball].mean()], centre_uv, atol=0.2)  # half a pixel off = wrong cx, cy
+    nearest = centre_cam * (1 - radius / np.linalg.norm(centre_cam))  # closest surface point on the ray
+    centre_pixel = np.rint(centre_uv).astype(int)
+    np.testing.assert_allclose(depth_m[centre_pixel[1], centre_pixel[0]], nearest[2], atol=2e-3)
+
+
+def test_script_is_deterministic_and_made_the_committed_keypoints(clip):
+    script = _script()
+    frames = range(0, 81, 40)
+    first = script.make_clip(24, 40, frames)
+    second = script.make_clip(24, 40, frames)
+    for name in ("rgb", "depth", "hand_mask", "keypoints", "T_world_cam"):
+        np.testing.assert_array_equal(getattr(first, name), getattr(second, name))
+    np.testing.assert_allclose(first.keypoints, clip.keypoints[list(frames)], atol=1e-9)
+    np.testing.assert_allclose(first.T_world_cam, clip.T_world_cam[list(frames)], atol=1e-9)
