@@ -1,0 +1,112 @@
+"""Static context for a moving camera: TSDF fusion of hand-masked RGB-D frames, rendered along the path.
+
+The hand (and anything else masked) is left out of the fusion, so the fused scene model is the static
+scene; other frames fill in what the hand hides in one view. The fused surface is rendered unlit from
+every camera pose of the clip; pixels the model never saw are filled by the inpainter.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+
+from render.camera import Camera
+from render.errors import RenderError
+from render.mesh import MeshPart
+from render.rasterizer import Rasterizer
+from render.static import Inpainter, OpenCVInpainter, dilate
+
+
+@dataclass(frozen=True)
+class TSDFConfig:
+    """Fusion settings (metres)."""
+
+    voxel_m: float = 0.005
+    truncation_m: float = 0.02
+    max_depth_m: float = 3.0
+    mask_dilate_px: int = 4
+    min_weight: float = 1.0
+    """Voxels seen by fewer frames than this are dropped from the surface."""
+    block_count: int = 20_000
+    """Initial capacity of the sparse voxel-block hash map (8^3 voxels per block); it grows as needed."""
+
+    def __post_init__(self) -> None:
+        if not 0 < self.voxel_m < self.truncation_m:
+            raise RenderError(f"TSDF needs 0 < voxel < truncation, got {self.voxel_m:g} m, {self.truncation_m:g} m")
+
+
+def _check_frames(rgb: np.ndarray, depth_m: np.ndarray, T_world_cam: np.ndarray, camera: Camera) -> None:
+    T, H, W = len(rgb), camera.height, camera.width
+    if rgb.shape != (T, H, W, 3) or rgb.dtype != np.uint8:
+        raise RenderError(f"rgb must be (T, {H}, {W}, 3) uint8 for a {H}x{W} camera, got {rgb.shape} {rgb.dtype}")
+    if depth_m.shape != (T, H, W):
+        raise RenderError(f"depth must be (T, H, W) = {(T, H, W)}, got {depth_m.shape}")
+    if T_world_cam.shape != (T, 4, 4) or not np.all(np.isfinite(T_world_cam)):
+        raise RenderError(f"T_world_cam must be (T, 4, 4) = {(T, 4, 4)} finite poses, got {T_world_cam.shape}")
+
+
+def fuse_tsdf(rgb: np.ndarray, depth_m: np.ndarray, T_world_cam: np.ndarray, camera: Camera,
+              hand_mask: np.ndarray | None = None, config: TSDFConfig = TSDFConfig()) -> MeshPart:
+    """Fuse RGB-D frames ``(T,H,W,3)``/``(T,H,W)`` seen from ``T_world_cam (T,4,4)`` into a coloured mesh.
+
+    The mesh is in the world frame; ``hand_mask (T,H,W)`` pixels are excluded from the fusion.
+    """
+    rgb, depth_m, T_world_cam = np.asarray(rgb), np.asarray(depth_m, np.float32), np.asarray(T_world_cam, float)
+    _check_frames(rgb, depth_m, T_world_cam, camera)
+    depth = np.nan_to_num(depth_m, nan=0.0)
+    if hand_mask is not None:
+        if np.shape(hand_mask) != depth.shape:
+            raise RenderError(f"hand_mask must be (T, H, W) = {depth.shape}, got {np.shape(hand_mask)}")
+        depth = np.where(dilate(np.asarray(hand_mask, bool), config.mask_dilate_px), 0.0, depth).astype(np.float32)
+    f32 = o3d.core.float32
+    grid = o3d.t.geometry.VoxelBlockGrid(
+        attr_names=("tsdf", "weight", "color"), attr_dtypes=(f32, f32, f32), attr_channels=((1), (1), (3)),
+        voxel_size=config.voxel_m, block_resolution=8, block_count=config.block_count)
+    intrinsic = o3d.core.Tensor(camera.K, o3d.core.float64)
+    trunc = config.truncation_m / config.voxel_m
+    fused_any = False
+    for colour, d, T in zip(rgb, depth, T_world_cam):
+        if not np.any((d > 0) & (d < config.max_depth_m)):
+            continue  # nothing to fuse (Open3D refuses frames that touch no voxel block)
+        extrinsic = o3d.core.Tensor(np.linalg.inv(T), o3d.core.float64)  # T_cam_world
+        depth_image = o3d.t.geometry.Image(o3d.core.Tensor(np.ascontiguousarray(d)))
+        colour_image = o3d.t.geometry.Image(o3d.core.Tensor(colour.astype(np.float32) / 255.0))
+        blocks = grid.compute_unique_block_coordinates(depth_image, intrinsic, extrinsic, 1.0, config.max_depth_m,
+                                                       trunc_voxel_multiplier=trunc)
+        grid.integrate(blocks, depth_image, colour_image, intrinsic, extrinsic, 1.0, config.max_depth_m,
+                       trunc_voxel_multiplier=trunc)
+        fused_any = True
+    if not fused_any:
+        raise RenderError(f"no valid depth in (0, {config.max_depth_m:g}) m in any frame: nothing to fuse; "
+                          "check depth units (metres) and the masks")
+    mesh = grid.extract_triangle_mesh(weight_threshold=config.min_weight).to_legacy()
+    if len(mesh.triangles) == 0:
+        raise RenderError("TSDF fusion produced no surface: check depth units (metres), the poses and the masks")
+    rgb_out = np.clip(np.asarray(mesh.vertex_colors) * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    return MeshPart("tsdf_scene", np.asarray(mesh.vertices), np.asarray(mesh.triangles), rgb_out)
+
+
+def render_scene(scene: MeshPart, T_world_cam: np.ndarray, camera: Camera,
+                 inpainter: Inpainter | None = OpenCVInpainter()) -> tuple[np.ndarray, np.ndarray]:
+    """Unlit ``static_rgb (T,H,W,3)`` and ``scene_depth_m (T,H,W)`` of a world-frame scene mesh per pose.
+
+    With an ``inpainter``, pixels the scene does not cover are filled (colour and depth alike).
+    """
+    T_world_cam = np.asarray(T_world_cam, dtype=np.float64)
+    if T_world_cam.ndim != 3 or T_world_cam.shape[1:] != (4, 4):
+        raise RenderError(f"T_world_cam must be (T, 4, 4), got {T_world_cam.shape}")
+    rasterizer = Rasterizer([scene], camera.height, camera.width, ambient=1.0)
+    try:
+        streams = rasterizer.render(np.linalg.inv(T_world_cam)[:, None], camera)
+    finally:
+        rasterizer.release()
+    rgb, depth = streams.rgb, streams.depth_m
+    if inpainter is not None:
+        for t in range(len(rgb)):
+            holes = ~streams.mask[t]
+            if holes.any() and not holes.all():
+                rgb[t] = inpainter(rgb[t], holes)
+                depth[t] = inpainter(depth[t], holes)
+    return rgb, depth
