@@ -7,7 +7,8 @@ group 3 collide with the scene but not with the robot itself (contype 2, conaffi
 
 Every independent joint gets a position actuator named after it, with the URDF's position limits
 as control range and its effort limit as force range (kp = effort / 0.05 rad or m). Each mimic
-joint is tied to its source by a joint equality ``q = offset + multiplier · q_source``. Joint
+joint is tied to its source by a joint equality ``q = offset + multiplier · q_source``. Bodies
+are gravity-compensated, as the arms' own controllers do. Joint
 armature ``4 kp dt²`` and critically damped actuators (``dampratio`` 1) keep the position loops
 stable at the time step for the light finger links.
 """
@@ -77,6 +78,7 @@ def build_mujoco_spec(robot: Robot, collisions: bool = True) -> mujoco.MjSpec:
     spec.modelname = robot.name
     spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.compiler.degree = False  # joint ranges in radians
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     body_frames = {f.parentJoint: f for f in reversed(list(model.frames)) if f.type == pin.BODY}
     bodies = [spec.worldbody]
@@ -86,6 +88,7 @@ def build_mujoco_spec(robot: Robot, collisions: bool = True) -> mujoco.MjSpec:
         body = bodies[model.parents[j]].add_body(name=body_frames[j].name, pos=placement.translation,
                                                  quat=_quat(placement.rotation))
         _set_inertia(body, model.inertias[j])
+        body.gravcomp = 1.0  # like the arms' own controllers, actuators work against gravity-free links
         kind, axis = joint_axis(model.joints[j])
         joint = body.add_joint(name=name, axis=axis, range=[model.lowerPositionLimit[j - 1], model.upperPositionLimit[j - 1]],
                                type=mujoco.mjtJoint.mjJNT_HINGE if kind == "revolute" else mujoco.mjtJoint.mjJNT_SLIDE)
@@ -103,7 +106,8 @@ def build_mujoco_spec(robot: Robot, collisions: bool = True) -> mujoco.MjSpec:
         bodies.append(body)
     for m in robot.mimic:
         spec.add_equality(name=f"mimic:{m.name}", type=mujoco.mjtEq.mjEQ_JOINT, name1=m.name, name2=m.source,
-                          data=[m.offset, m.multiplier] + [0.0] * 10)  # polycoef
+                          data=[m.offset, m.multiplier] + [0.0] * 10,  # polycoef
+                          solref=[2 * TIMESTEP, 1.0])  # as stiff as the time step allows
     moving_links = {body_frames[j].name for j in range(1, model.njoints)}
     for frame in model.frames:
         if frame.type == pin.BODY and frame.name not in moving_links:
