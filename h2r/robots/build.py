@@ -42,11 +42,10 @@ class RobotEntry:
 HUMAN_WRIST_TO_MIDDLE_TIP_M = 0.189
 
 
-def _build_models(entry: RobotEntry, urdf_xml: str) -> tuple[pin.Model, pin.Model, pin.GeometryModel]:
+def _build_models(entry: RobotEntry, urdf_xml: str) -> tuple[pin.Model, pin.Model]:
     try:
         model = pin.buildModelFromXML(urdf_xml, mimic=True)
         full_model = pin.buildModelFromXML(urdf_xml, mimic=False)
-        visual = pin.buildGeomFromUrdfString(model, urdf_xml, pin.GeometryType.VISUAL)
     except (RuntimeError, ValueError) as exc:
         raise H2RError(f"robot {entry.name!r}: Pinocchio cannot load the assembled URDF ({exc})") from None
     odd = [name for name, joint in zip(full_model.names, full_model.joints) if joint.nq != joint.nv or joint.nq > 1]
@@ -54,7 +53,9 @@ def _build_models(entry: RobotEntry, urdf_xml: str) -> tuple[pin.Model, pin.Mode
         raise H2RError(f"robot {entry.name!r}: joints {odd} are continuous or multi-DoF; "
                        "use revolute or prismatic joints with limits")
     model.name = full_model.name = entry.name
-    return model, full_model, visual
+    if list(model.names) != list(full_model.names) or list(model.parents) != list(full_model.parents):
+        raise H2RError(f"robot {entry.name!r}: Pinocchio orders the joints differently with and without mimic")
+    return model, full_model
 
 
 def _mimics(model: pin.Model) -> tuple[Mimic, ...]:
@@ -76,7 +77,7 @@ def build_robot(entry: RobotEntry) -> Robot:
     """Assemble and load one robot."""
     urdf_xml, hand_links = assemble_urdf(entry.name, entry.arm_part, entry.hand_part, entry.mount, entry.palm,
                                          entry.extra_frames)
-    model, full_model, visual = _build_models(entry, urdf_xml)
+    model, full_model = _build_models(entry, urdf_xml)
     mimic = _mimics(model)
     mimic_names = {m.name for m in mimic}
     independent = sorted((joint.idx_q, name) for name, joint in zip(model.names[1:], model.joints[1:])
@@ -95,7 +96,7 @@ def build_robot(entry: RobotEntry) -> Robot:
     hand_scale = entry.hand_scale or _default_hand_scale(model, PALM_FRAME, tips)
     return Robot(
         name=entry.name, arm=entry.arm, hand=entry.hand, side=entry.side,
-        model=model, full_model=full_model, visual_model=visual,
+        model=model, full_model=full_model,
         joint_names=joint_names, arm_joints=arm_joints, hand_joints=hand_joints, mimic=mimic,
         q_lower=model.lowerPositionLimit.copy(), q_upper=model.upperPositionLimit.copy(),
         v_max=model.velocityLimit.copy(), ee_frame=PALM_FRAME,

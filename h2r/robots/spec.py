@@ -61,7 +61,6 @@ class Robot:
     side: str | None  # "right" | "left" | None (grippers)
     model: pin.Model  # with mimic joints: nq counts independent joints only
     full_model: pin.Model  # the same tree with every joint independent (mimic joints unlocked)
-    visual_model: pin.GeometryModel
     joint_names: tuple[str, ...]
     arm_joints: tuple[str, ...]
     hand_joints: tuple[str, ...]
@@ -86,6 +85,31 @@ class Robot:
     def full_joint_names(self) -> tuple[str, ...]:
         """Every moving joint (independent and mimic), in ``full_model`` order."""
         return tuple(self.full_model.names[1:])
+
+    @functools.cached_property
+    def visual_model(self) -> pin.GeometryModel:
+        """Pinocchio visual geometries (loaded on first use: meshes are large)."""
+        try:
+            return pin.buildGeomFromUrdfString(self.model, self.urdf_xml, pin.GeometryType.VISUAL)
+        except (RuntimeError, ValueError) as exc:
+            raise H2RError(f"robot {self.name}: cannot load its visual meshes ({exc})") from None
+
+    def summary(self) -> dict:
+        """A JSON-ready description (what ``h2r robots --json`` prints)."""
+        return {
+            "name": self.name, "arm": self.arm, "hand": self.hand, "side": self.side,
+            "dof_arm": len(self.arm_joints), "dof_hand_actuated": len(self.hand_joints), "dof_mimic": len(self.mimic),
+            "joint_names": list(self.joint_names), "arm_joints": list(self.arm_joints),
+            "hand_joints": list(self.hand_joints),
+            "mimic": [{"name": m.name, "source": m.source, "multiplier": m.multiplier, "offset": m.offset}
+                      for m in self.mimic],
+            "q_lower": self.q_lower.tolist(), "q_upper": self.q_upper.tolist(), "v_max": self.v_max.tolist(),
+            "ee_frame": self.ee_frame, "fingertip_frames": list(self.fingertip_frames),
+            "fingertip_keypoints": list(self.fingertip_keypoints),
+            "intermediate_frames": list(self.intermediate_frames),
+            "intermediate_keypoints": list(self.intermediate_keypoints),
+            "eef_links": list(self.eef_links), "hand_scale": self.hand_scale,
+        }
 
     @functools.cached_property
     def _expansion(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
