@@ -13,8 +13,8 @@ import mujoco
 import numpy as np
 
 from h2r.sim.binding import RobotBinding, substeps
+from h2r.sim.scene import ROBOT_PREFIX, attach_robot
 
-PREFIX = "robot/"
 SIGNALS = ("nominal", "raw", "logged")  # robot signals a clip can be rendered from
 
 
@@ -22,7 +22,7 @@ def robot_only_model(robot: Any, timestep_s: float) -> mujoco.MjModel:
     """The robot alone in an empty world (gravity on), names prefixed ``robot/`` as in the scenes."""
     spec = mujoco.MjSpec()
     spec.option.timestep = timestep_s
-    spec.attach(robot.mujoco_spec(), prefix=PREFIX, frame=spec.worldbody.add_frame())
+    attach_robot(spec, robot.mujoco_spec())
     return spec.compile()
 
 
@@ -37,7 +37,7 @@ def nominal_trajectory(robot: Any, actions: np.ndarray, fps: float, q_start: np.
     n_sub = int(round(1.0 / (fps * dt)))
     model = robot_only_model(robot, dt)
     data = mujoco.MjData(model)
-    robot_io = RobotBinding(model, robot, PREFIX)
+    robot_io = RobotBinding(model, robot, ROBOT_PREFIX)
     robot_io.set_state(data, q_start, qvel_start)
     mujoco.mj_forward(model, data)
     out = np.empty((len(actions), len(robot.joint_names)))

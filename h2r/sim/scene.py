@@ -163,9 +163,15 @@ def build_world(layout: SceneLayout, robot_spec: mujoco.MjSpec | None, height: i
     for cam in layout.cameras:
         world.add_camera(name=f"{SCENE_PREFIX}{cam.name}", fovy=math.degrees(cam.fovy))
     if robot_spec is not None:
-        spec.attach(robot_spec, prefix=ROBOT_PREFIX, frame=world.add_frame())
+        attach_robot(spec, robot_spec)
         _exclude_base_from_table(spec)
     return spec
+
+
+def attach_robot(spec: mujoco.MjSpec, robot_spec: mujoco.MjSpec) -> None:
+    """Attach the robot at the world origin (names prefixed ``robot/``), with its integrator."""
+    spec.option.integrator = robot_spec.option.integrator
+    spec.attach(robot_spec, prefix=ROBOT_PREFIX, frame=spec.worldbody.add_frame())
 
 
 def _exclude_base_from_table(spec: mujoco.MjSpec) -> None:
