@@ -46,9 +46,10 @@ THUMB_YAW_ORIGIN = np.array([0.017, 0.021, 0.069])
 THUMB_TIP_AT_ZERO = np.array([0.044, 0.113, 0.119])
 THUMB_YAW_UPPER, THUMB_PITCH_UPPER = 1.308, 0.6
 THUMB_INTERMEDIATE_MIMIC, THUMB_DISTAL_MIMIC = 1.334, 0.667
-# Thumb segment lengths along its axis (yaw axis → pitch joint → intermediate → distal → tip); they
-# sum to |tip − yaw origin| so the q = 0 tip lands on the public position.
-THUMB_SEGMENTS = (0.022, 0.036, 0.025, 0.0251)
+# Thumb segment lengths along its axis (yaw axis → pitch joint → intermediate → distal); the distal
+# segment takes the rest of |tip − yaw origin|, so the q = 0 tip lands on the public position. Chosen
+# so the fully closed thumb tip lands within 1 cm of the public (0.021, 0.020, 0.151).
+THUMB_SEGMENTS = (0.022, 0.036, 0.025)
 DENSITY = 1200.0  # kg/m³, a plastic-and-aluminium hand of about 0.5 kg
 
 PALM_RGBA = (0.22, 0.23, 0.25, 1.0)
@@ -149,7 +150,8 @@ def _right_hand() -> tuple[list[_Joint], dict[str, trimesh.Trimesh]]:
                    limits=(FINGER_MIMIC[1], 1.56), mimic=(f"{proximal}_joint", *FINGER_MIMIC)),
             _Joint(f"{tip}_joint", intermediate, tip, (0.0, 0.0, DISTAL_LENGTH[finger]))]
         meshes[proximal], meshes[intermediate] = _finger_meshes(DISTAL_LENGTH[finger])
-    base, l1, l2, l3 = THUMB_SEGMENTS
+    base, l1, l2 = THUMB_SEGMENTS
+    l3 = float(np.linalg.norm(THUMB_TIP_AT_ZERO - THUMB_YAW_ORIGIN)) - sum(THUMB_SEGMENTS)
     R_thumb = _thumb_rotation()
     joints += [
         _Joint("thumb_proximal_yaw_joint", ROOT_LINK, "thumb_proximal_base", tuple(THUMB_YAW_ORIGIN),
