@@ -1,0 +1,65 @@
+"""MediaPipe Hands as a `HandDetector`, run by a separate Python environment.
+
+``mediapipe==0.10.21`` is the last wheel that bundles the hand models (so it runs offline), and it
+pins ``numpy<2``, so it lives in its own environment and never constrains h2r's install::
+
+    python3.11 -m venv ~/.h2r-mediapipe && ~/.h2r-mediapipe/bin/pip install mediapipe==0.10.21
+    export H2R_MEDIAPIPE_PYTHON=~/.h2r-mediapipe/bin/python
+
+`MediaPipeDetector` hands the frames to ``mediapipe_worker.py`` (numpy + mediapipe only) in that
+interpreter through temporary ``.npy``/``.npz`` files.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from h2r.datasets.video import HandLandmarks
+from h2r.errors import H2RError
+from h2r.io import load_npz
+
+PYTHON_ENV = "H2R_MEDIAPIPE_PYTHON"
+WORKER = Path(__file__).with_name("mediapipe_worker.py")
+SETUP_HINT = (f"install mediapipe==0.10.21 in its own venv (python3.11 -m venv ~/.h2r-mediapipe && "
+              f"~/.h2r-mediapipe/bin/pip install mediapipe==0.10.21) and set {PYTHON_ENV}=~/.h2r-mediapipe/bin/python")
+
+
+@dataclass(frozen=True)
+class MediaPipeDetector:
+    """Landmarks of one hand per frame from MediaPipe Hands (legacy solution, video mode)."""
+
+    python: str  # interpreter of the environment that has mediapipe installed
+    min_confidence: float = 0.5
+    timeout_s: float = 1800.0
+
+    @classmethod
+    def from_env(cls) -> MediaPipeDetector:
+        """The detector whose interpreter ``$H2R_MEDIAPIPE_PYTHON`` names."""
+        python = os.environ.get(PYTHON_ENV)
+        if not python:
+            raise H2RError(f"no hand-landmark detector for videos: {SETUP_HINT}")
+        if not Path(python).expanduser().is_file():
+            raise H2RError(f"{PYTHON_ENV}={python} is not a file; {SETUP_HINT}")
+        return cls(python=str(Path(python).expanduser()))
+
+    def __call__(self, rgb: np.ndarray, side: str) -> HandLandmarks:
+        with tempfile.TemporaryDirectory(prefix="h2r-mediapipe-") as tmp:
+            frames, result = Path(tmp) / "frames.npy", Path(tmp) / "landmarks.npz"
+            np.save(frames, np.ascontiguousarray(rgb, dtype=np.uint8))
+            try:
+                done = subprocess.run([self.python, str(WORKER), str(frames), str(result), side,
+                                       str(self.min_confidence)], capture_output=True, text=True,
+                                      timeout=self.timeout_s)
+            except (OSError, subprocess.TimeoutExpired) as exc:
+                raise H2RError(f"MediaPipe worker did not run ({exc}); {SETUP_HINT}") from None
+            if done.returncode != 0:
+                last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+                raise H2RError(f"MediaPipe worker failed: {last}")
+            arrays = load_npz(result)
+        return HandLandmarks(uv=arrays["uv"], relative_m=arrays["relative_m"])
