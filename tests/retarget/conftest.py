@@ -48,3 +48,36 @@ def urdf_model():
 def random_qs():
     """``(model, n, seed) -> (n, nq)`` random configurations within limits."""
     return random_configurations
+
+
+def panda_allegro() -> tuple[pin.Model, "RetargetSpec"]:
+    """A Panda arm (fingers locked) with a right Allegro hand on its flange, and its retargeting spec."""
+    from retarget.spec import RetargetSpec
+
+    panda = load_urdf_model("panda")
+    fingers = [panda.getJointId(n) for n in ("panda_finger_joint1", "panda_finger_joint2") if panda.existJointName(n)]
+    arm = pin.buildReducedModel(panda, fingers, pin.neutral(panda))
+    hand = load_urdf_model("allegro")
+    mount = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, -np.pi / 4), np.array([0.0, 0.0, 0.02]))
+    model = pin.appendModel(arm, hand, arm.getFrameId("panda_link8"), mount)
+    names = tuple(model.names[1:])
+    arm_joints, hand_joints = names[:7], names[7:]
+    spec = RetargetSpec(
+        ee_frame="palm_link", joint_names=names, arm_joints=arm_joints, hand_joints=hand_joints,
+        q_lower=model.lowerPositionLimit, q_upper=model.upperPositionLimit, v_max=model.velocityLimit,
+        fingertip_frames=("link_15.0_tip", "link_3.0_tip", "link_7.0_tip", "link_11.0_tip"),
+        fingertip_keypoints=(4, 8, 12, 16),
+        intermediate_frames=("link_14.0", "link_2.0", "link_6.0", "link_10.0"),
+        intermediate_keypoints=(3, 6, 10, 14), hand_scale=1.6, side="right")
+    return model, spec
+
+
+def smooth_trajectory(spec, num_frames: int, fps: float, seed: int = 0, speed_fraction: float = 0.5) -> np.ndarray:
+    """``(T, nq)`` sinusoids inside the joint limits, at most ``speed_fraction`` of the velocity limits."""
+    rng = np.random.default_rng(seed)
+    span = spec.q_upper - spec.q_lower
+    centre = spec.q_lower + span * rng.uniform(0.35, 0.65, spec.nq)
+    omega = rng.uniform(0.5, 1.5, spec.nq)  # rad/s
+    amplitude = np.minimum(0.2 * span, speed_fraction * spec.v_max / omega)
+    t = np.arange(num_frames)[:, None] / fps
+    return centre + amplitude * np.sin(omega * t + rng.uniform(0, 2 * np.pi, spec.nq))

@@ -1,0 +1,97 @@
+"""Fast per-frame retargeting: box-constrained Levenberg–Marquardt, warm-started from the previous frame.
+
+Each frame minimises ``|r(q, params)|²`` (see :mod:`retarget.objective`) within the joint limits
+intersected with the velocity box ``q_prev ± v_max / fps``. The residual and its Jacobian come from one
+compiled-once CasADi function. Frames without a hand keep the previous ``q``.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from retarget.objective import FrameObjective
+from retarget.targets import HandTargets
+
+FIRST_FRAME_ITERATIONS = 200  # the first frame starts from q_rest, far from its solution
+
+
+def _box_step(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Approximately ``argmin ½ dqᵀ H dq + gᵀ dq`` s.t. ``lo <= dq <= hi``, by clamping and re-solving."""
+    n = len(g)
+    fixed = np.zeros(n, dtype=bool)
+    dq = np.zeros(n)
+    for _ in range(n):
+        free = ~fixed
+        rhs = -g[free] - H[np.ix_(free, fixed)] @ dq[fixed]
+        dq[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
+        out = free & ((dq < lo) | (dq > hi))
+        if not out.any():
+            break
+        dq[out] = np.clip(dq[out], lo[out], hi[out])
+        fixed |= out
+    return np.clip(dq, lo, hi)
+
+
+class PerFrameSolver:
+    """Solves frames one after another; ``solve`` returns ``q (T, nq)``."""
+
+    def __init__(self, objective: FrameObjective):
+        self.objective = objective
+        q = ca.SX.sym("q", objective.spec.nq)
+        p = ca.SX.sym("p", objective.num_params)
+        r = objective.residual(q, p)
+        self._rj = ca.Function("residual_jacobian", [q, p], [r, ca.jacobian(r, q)])
+
+    def _cost(self, q: np.ndarray, p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        r, J = self._rj(q, p)
+        r, J = np.array(r).ravel(), np.array(J)
+        return float(r @ r), r, J
+
+    def solve_frame(self, q0: np.ndarray, p: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                    iterations: int, tolerance: float) -> np.ndarray:
+        """One frame: Levenberg–Marquardt from ``q0`` within ``lower <= q <= upper``."""
+        q = np.clip(q0, lower, upper)
+        cost, r, J = self._cost(q, p)
+        damping = 1e-6
+        for _ in range(iterations):
+            H = J.T @ J
+            step = _box_step(H + damping * np.diag(np.diag(H) + 1e-9), J.T @ r, lower - q, upper - q)
+            new_cost, new_r, new_J = self._cost(q + step, p)
+            if new_cost < cost:
+                q, converged = q + step, cost - new_cost < tolerance * max(cost, 1e-12)
+                cost, r, J = new_cost, new_r, new_J
+                damping = max(damping / 10, 1e-9)
+                if converged or np.abs(step).max() < 1e-10:
+                    break
+            else:
+                damping *= 10
+                if damping > 1e8:
+                    break
+        return q
+
+    def solve(self, targets: HandTargets, fps: float, velocity_limits: bool, q_init: np.ndarray,
+              previous_weight: float, iterations: int, tolerance: float) -> np.ndarray:
+        """``q (T, nq)`` solved frame by frame; ``q_init (nq,)`` seeds the first visible frame."""
+        spec = self.objective.spec
+        T = targets.num_frames
+        params = self.objective.params(targets, previous_weight=0.0)
+        q_out = np.tile(q_init, (T, 1))
+        visible = np.flatnonzero(targets.valid)
+        if not len(visible):
+            return q_out
+        step_max = spec.v_max / fps if velocity_limits else np.full(spec.nq, np.inf)
+        first = visible[0]
+        q = self.solve_frame(q_init, params[:, first], spec.q_lower, spec.q_upper,
+                             FIRST_FRAME_ITERATIONS, tolerance)
+        q_out[:first + 1] = q
+        sqrt_previous = np.sqrt(previous_weight)
+        for t in range(first + 1, T):
+            if targets.valid[t]:
+                p = params[:, t].copy()
+                p[-1 - spec.nq:-1], p[-1] = q, sqrt_previous
+                lower = np.maximum(spec.q_lower, q - step_max)
+                upper = np.minimum(spec.q_upper, q + step_max)
+                q = self.solve_frame(q, p, lower, upper, iterations, tolerance)
+            q_out[t] = q
+        return q_out

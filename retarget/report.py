@@ -1,0 +1,69 @@
+"""How well a joint trajectory follows its targets: the retargeting report (a JSON-ready dict)."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from retarget.kinematics import CasadiKinematics
+from retarget.spec import RetargetSpec
+from retarget.targets import HandTargets
+
+LIMIT_TOLERANCE = 1e-9  # rad or m: below this an excursion is rounding, not a violation
+
+
+def summary(values: np.ndarray) -> dict[str, float]:
+    """``{mean, p95, max}`` of ``values`` (zeros for an empty array)."""
+    values = np.asarray(values, dtype=float).ravel()
+    if not values.size:
+        return {"mean": 0.0, "p95": 0.0, "max": 0.0}
+    return {"mean": float(values.mean()), "p95": float(np.percentile(values, 95)), "max": float(values.max())}
+
+
+def mean_abs_jerk(q: np.ndarray, fps: float) -> float:
+    """Mean absolute third finite difference of ``q (T, nq)``, in rad/s³."""
+    if len(q) < 4:
+        return 0.0
+    return float(np.abs(np.diff(q, n=3, axis=0)).mean() * fps**3)
+
+
+class Reporter:
+    """Evaluates a trajectory against targets with the CasADi kinematics."""
+
+    def __init__(self, kin: CasadiKinematics, spec: RetargetSpec):
+        self.spec = spec
+        R_ee, p_ee = kin.frame_expr(spec.ee_frame)
+        tips = [kin.frame_expr(f)[1] for f in spec.fingertip_frames]
+        self._fk = ca.Function("report_fk", [kin.q], [ca.vec(R_ee), p_ee, ca.vertcat(*tips)])
+
+    def report(self, q: np.ndarray, targets: HandTargets, fps: float, solver: str, solve_time_s: float,
+               warnings: list[str], unreachable: np.ndarray) -> dict:
+        """The report fields of the issue: errors over visible frames, limit violations, timing, warnings."""
+        spec, T, F = self.spec, len(q), len(self.spec.fingertip_frames)
+        R_vec, p_ee, tips = (np.array(x) for x in self._fk.map(T)(q.T))
+        R_ee = R_vec.T.reshape(T, 3, 3).transpose(0, 2, 1)
+        p_ee, tips = p_ee.T, tips.T.reshape(T, F, 3)
+        v = targets.valid
+        wrist_err = np.linalg.norm(p_ee - targets.wrist_base, axis=1)[v]
+        R_err = np.einsum("tji,tjk->tik", targets.R_base_palm, R_ee)[v]
+        cos = np.clip((np.trace(R_err, axis1=1, axis2=2) - 1) / 2, -1.0, 1.0)
+        tip_target = targets.wrist_base[:, None] + np.einsum("tij,tfj->tfi", targets.R_base_palm,
+                                                             targets.vectors_palm[:, :F])
+        tip_err = np.linalg.norm(tips - tip_target, axis=2)[v]
+        limit = (q < spec.q_lower - LIMIT_TOLERANCE) | (q > spec.q_upper + LIMIT_TOLERANCE)
+        speed = np.abs(np.diff(q, axis=0)) * fps
+        return {
+            "frames": int(T),
+            "visible_frames": int(v.sum()),
+            "solver": solver,
+            "wrist_pos_err_mm": summary(1e3 * wrist_err) if spec.has_arm else None,
+            "wrist_rot_err_deg": summary(np.degrees(np.arccos(cos))) if spec.has_arm else None,
+            "fingertip_err_mm": summary(1e3 * tip_err),
+            "joint_limit_violations": int(limit.sum()),
+            "velocity_limit_violations": int((speed > spec.v_max * (1 + 1e-6) + LIMIT_TOLERANCE).sum()),
+            "max_joint_speed_ratio": float((speed / spec.v_max).max()) if len(speed) else 0.0,
+            "mean_abs_jerk_rad_s3": mean_abs_jerk(q, fps),
+            "unreachable_frames": int(unreachable.sum()),
+            "solve_time_s": float(solve_time_s),
+            "warnings": list(warnings),
+        }

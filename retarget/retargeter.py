@@ -1,0 +1,128 @@
+"""Retarget a human hand keypoint clip to an arm + hand joint trajectory: the package's entry point."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from retarget.errors import RetargetError
+from retarget.hand_frame import mirror_keypoints, palm_poses
+from retarget.kinematics import CasadiKinematics
+from retarget.objective import FrameObjective
+from retarget.per_frame import PerFrameSolver
+from retarget.placement import UP_CAM, Workspace, arm_workspace, auto_base_pose, unreachable_frames
+from retarget.report import Reporter
+from retarget.spec import SIDES, RetargetConfig, RetargetSpec
+from retarget.targets import hand_targets
+from retarget.trajectory import TrajectorySolver
+
+MODES = ("trajectory", "per-frame")
+MAX_KEYPOINT_M = 5.0  # keypoints farther than this from the camera are almost surely millimetres
+
+
+@dataclass(frozen=True)
+class RetargetResult:
+    """A joint trajectory with the base placement it assumes and its report."""
+
+    q: np.ndarray  # (T, nq) in RetargetSpec.joint_names order
+    T_cam_base: np.ndarray  # (4, 4) robot base in the camera frame
+    report: dict
+
+
+def check_keypoints(keypoints: np.ndarray) -> np.ndarray:
+    """Validate ``(T, 21, 3)`` metre keypoints (NaN = unseen) with one-line errors."""
+    keypoints = np.asarray(keypoints, dtype=float)
+    if keypoints.ndim != 3 or keypoints.shape[1:] != (21, 3):
+        raise RetargetError(f"keypoints have shape {keypoints.shape}; expected (T, 21, 3)")
+    if not len(keypoints):
+        raise RetargetError("the clip has no frames")
+    finite = keypoints[np.isfinite(keypoints)]
+    if not finite.size:
+        raise RetargetError("no keypoint is finite in any frame; the hand was never seen")
+    if np.abs(finite).max() > MAX_KEYPOINT_M:
+        raise RetargetError(f"keypoints reach {np.abs(finite).max():.0f} from the camera; they must be in "
+                            "metres (millimetres? divide by 1000)")
+    return keypoints
+
+
+class Retargeter:
+    """Retargets clips for one robot; kinematics and solvers are built once and reused across clips."""
+
+    def __init__(self, model: pin.Model, spec: RetargetSpec, config: RetargetConfig = RetargetConfig()):
+        if model.nq != spec.nq:
+            raise RetargetError(f"the model has nq={model.nq} but the spec lists {spec.nq} joints")
+        self.spec, self.config = spec, config
+        self.kin = CasadiKinematics(model)
+        self.objective = FrameObjective(self.kin, spec, config)
+        self.per_frame = PerFrameSolver(self.objective)
+        self.trajectory = TrajectorySolver(self.objective)
+        self.reporter = Reporter(self.kin, spec)
+        self._workspace: Workspace | None = None
+
+    @property
+    def workspace(self) -> Workspace:
+        if self._workspace is None:
+            self._workspace = arm_workspace(self.kin, self.spec)
+        return self._workspace
+
+    def retarget(self, keypoints: np.ndarray, fps: float, side: str, T_cam_base: np.ndarray | None = None,
+                 mode: str = "trajectory", up_cam: np.ndarray = UP_CAM) -> RetargetResult:
+        """Retarget keypoints ``(T, 21, 3)`` (camera frame, metres, NaN = unseen) seen at ``fps``.
+
+        ``T_cam_base`` places the robot; ``None`` chooses it from the wrist trajectory (``up_cam`` is
+        the up direction in the camera frame).
+        """
+        if mode not in MODES:
+            raise RetargetError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
+        if side not in SIDES:
+            raise RetargetError(f"unknown side {side!r}; choose 'right' or 'left'")
+        if not fps > 0:
+            raise RetargetError(f"fps is {fps}; it must be positive")
+        keypoints = check_keypoints(keypoints)
+        start = time.perf_counter()
+        warnings: list[str] = []
+        if self.spec.side is not None and side != self.spec.side:
+            keypoints, side = mirror_keypoints(keypoints), self.spec.side
+            warnings.append(f"a {side == 'right' and 'left' or 'right'} hand drives a {side} robot hand: "
+                            "the motion is mirrored across the camera's y-z plane")
+        T_cam_palm, valid = palm_poses(keypoints, side)
+        used = list(self.spec.fingertip_keypoints) + list(self.spec.intermediate_keypoints)
+        valid &= np.isfinite(keypoints[:, used]).all(axis=(1, 2))
+        if not valid.any():
+            raise RetargetError("no frame shows the wrist and the index, middle and little MCP keypoints")
+        if (~valid).any():
+            warnings.append(f"{int((~valid).sum())} of {len(valid)} frames have no hand; bridged by smoothness")
+        T_cam_base = self._base_pose(T_cam_palm, valid, T_cam_base, up_cam)
+        scale = self.config.hand_scale or self.spec.hand_scale
+        targets = hand_targets(keypoints, T_cam_palm, valid, T_cam_base, self.spec, self.config, scale)
+        unreachable = (unreachable_frames(targets.wrist_base, valid, self.workspace) if self.spec.has_arm
+                       else np.zeros(len(valid), dtype=bool))
+        if unreachable.any():
+            warnings.append(f"{int(unreachable.sum())} frames put the wrist beyond 95% of the arm's reach; "
+                            "expect large wrist errors there (try another --base-pose)")
+        q = self.per_frame.solve(targets, fps, self.config.velocity_limits, self.spec.q_rest,
+                                 self.config.previous, self.config.max_iterations, self.config.tolerance)
+        if mode == "trajectory":
+            q, status = self.trajectory.solve(targets, fps, q)
+            if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+                warnings.append(f"IPOPT stopped with {status}; the result is its last iterate")
+        report = self.reporter.report(q, targets, fps, mode, time.perf_counter() - start, warnings, unreachable)
+        return RetargetResult(q=q, T_cam_base=T_cam_base, report=report)
+
+    def _base_pose(self, T_cam_palm: np.ndarray, valid: np.ndarray, T_cam_base: np.ndarray | None,
+                   up_cam: np.ndarray) -> np.ndarray:
+        if T_cam_base is not None:
+            T_cam_base = np.asarray(T_cam_base, dtype=float)
+            if T_cam_base.shape != (4, 4) or not np.allclose(T_cam_base[:3, :3] @ T_cam_base[:3, :3].T,
+                                                              np.eye(3), atol=1e-6):
+                raise RetargetError("T_cam_base must be a 4x4 rigid transform (orthonormal rotation)")
+            return T_cam_base
+        if self.spec.has_arm:
+            return auto_base_pose(T_cam_palm, valid, self.workspace, up_cam)
+        R_ee, p_ee = (np.array(x) for x in self.kin.frame_pose(self.spec.ee_frame)(self.spec.q_rest))
+        T_base_ee = np.eye(4)
+        T_base_ee[:3, :3], T_base_ee[:3, 3] = R_ee, p_ee.ravel()
+        return T_cam_palm[np.flatnonzero(valid)[0]] @ np.linalg.inv(T_base_ee)
