@@ -54,6 +54,23 @@ def test_keypoints_project_into_the_hand_mask_unless_an_object_hides_them(clip):
     assert in_mask.mean() > 0.85
 
 
+def test_keypoints_follow_mediapipe_order_and_a_right_hand(clip):
+    script = _script()
+    keypoints = clip.keypoints  # (T, 21, 3)
+    for base, (name, lengths) in zip((5, 9, 13, 17), [(n, v[1]) for n, v in script.FINGERS.items()]):
+        chain = keypoints[:, [base, base + 1, base + 2, base + 3]]
+        np.testing.assert_allclose(np.linalg.norm(np.diff(chain, axis=1), axis=-1),
+                                   np.broadcast_to(lengths, (clip.num_frames, 3)), atol=1e-9, err_msg=name)
+    thumb = np.linalg.norm(np.diff(keypoints[:, 1:5], axis=1), axis=-1)
+    np.testing.assert_allclose(thumb, np.broadcast_to(script.THUMB_LENGTHS, thumb.shape), atol=1e-9)
+    # right hand: (little MCP -> index MCP) x (wrist -> middle MCP) is the palm normal, the side the
+    # fingers curl toward; while grasping (frame 60) every fingertip lies on that side
+    grasp = keypoints[60]
+    palm_normal = np.cross(grasp[5] - grasp[17], grasp[9] - grasp[0])
+    assert all((grasp[tip] - grasp[tip - 3]) @ palm_normal > 0 for tip in (8, 12, 16, 20))
+    assert (grasp[4] - grasp[0]) @ (grasp[5] - grasp[17]) > 0  # the thumb is on the index side
+
+
 def test_depth_at_the_projected_wrist_is_just_in_front_of_it(clip):
     uv = np.rint(_project(clip.K, clip.keypoints[:, 0])).astype(int)  # (T, 2)
     frames = np.arange(clip.num_frames)
