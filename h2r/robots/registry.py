@@ -42,6 +42,7 @@ INSPIRE_INTERMEDIATES = (("thumb_intermediate", 2), ("thumb_distal", 3), ("index
                          ("middle_intermediate", 10), ("ring_intermediate", 14), ("pinky_intermediate", 18))
 INSPIRE_SCALE = 1.15  # dex-retargeting's Inspire scaling factor
 ALLEGRO_SCALE = 1.6  # dex-retargeting's Allegro scaling factor
+YAML_KEYS = ("name", "arm", "hand", "mount", "palm", "fingertips", "intermediates", "hand_scale")
 
 
 def _arm(name: str) -> tuple[str, UrdfPart, Pose]:
@@ -160,7 +161,10 @@ def entry_from_yaml(path: Path) -> RobotEntry:
     except yaml.YAMLError as exc:
         raise H2RError(f"{where}: malformed YAML ({' '.join(str(exc).split())})") from None
     if not isinstance(doc, dict):
-        raise H2RError(f"{where}: expected a mapping with keys name, arm, hand, mount, palm, fingertips")
+        raise H2RError(f"{where}: expected a mapping with keys {', '.join(YAML_KEYS)}")
+    unknown = sorted(set(doc) - set(YAML_KEYS))
+    if unknown:
+        raise H2RError(f"{where}: unknown keys {unknown}; valid keys are {', '.join(YAML_KEYS)}")
     base = path.resolve().parent
     arm = _get(doc, "arm", dict, where)
     hand = _get(doc, "hand", dict, where)
