@@ -1,25 +1,30 @@
 """Make ``examples/hand_clip.npz``: a right hand reaches for a can on a table, grasps it and lifts it.
 
-The scene is rendered in MuJoCo (``MUJOCO_GL=egl`` headless): a table with a checked cloth, a few
-textured objects, two lights, and a kinematic human hand (capsule phalanges, an ellipsoid palm, a
+The scene is rendered in MuJoCo (headless: ``MUJOCO_GL=egl`` unless set otherwise): a table with a
+checked cloth, a few textured objects, two lights, and a kinematic human hand (capsule phalanges, an ellipsoid palm, a
 forearm) whose joints are set per frame, never simulated. The clip holds RGB, metric depth, the
 hand mask (hand and forearm geoms), the 21 keypoints (MediaPipe order, from the hand model's joint
 centres; a TIP is the centre of the fingertip's end cap), ``K`` from the camera's ``fovy`` and the
-OpenCV-frame camera pose. Deterministic: no randomness anywhere.
+OpenCV-frame camera pose. Deterministic: no randomness anywhere. Size: 240x416 (the paper's 480x832
+halved) keeps the compressed clip at about 8 MB.
 
-    MUJOCO_GL=egl python examples/make_hand_clip.py [--height 240 --width 416] [-o examples/hand_clip.npz]
+    python examples/make_hand_clip.py [--height 240 --width 416] [-o examples/hand_clip.npz]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
-import mujoco
-import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless; read when mujoco is first imported
 
-from h2r.formats.hand_clip import HandClip, save_hand_clip
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy.spatial.transform import Rotation, Slerp  # noqa: E402
+
+from h2r.formats.hand_clip import HandClip, save_hand_clip  # noqa: E402
+from h2r.sim.camera import intrinsics, opencv_pose  # noqa: E402
 
 NUM_FRAMES, FPS = 81, 16.0
 FOVY_DEG = 42.0
@@ -209,20 +214,6 @@ def set_pose(model: mujoco.MjModel, data: mujoco.MjData, frame: int) -> None:
     mujoco.mj_forward(model, data)
 
 
-def intrinsics(height: int, width: int, fovy_deg: float) -> np.ndarray:
-    """K of a MuJoCo camera (square pixels; pixel centres at integer coordinates, as in OpenCV)."""
-    focal = 0.5 * height / np.tan(np.deg2rad(fovy_deg) / 2)
-    return np.array([[focal, 0.0, (width - 1) / 2], [0.0, focal, (height - 1) / 2], [0.0, 0.0, 1.0]])
-
-
-def camera_pose(data: mujoco.MjData, camera: str) -> np.ndarray:
-    """T_world_cam (4, 4) of a MuJoCo camera in the OpenCV convention (MuJoCo's looks along -z, y up)."""
-    pose = np.eye(4)
-    pose[:3, :3] = data.camera(camera).xmat.reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
-    pose[:3, 3] = data.camera(camera).xpos
-    return pose
-
-
 def keypoints_world(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     """The 21 hand keypoints (21, 3) in the world frame, MediaPipe order."""
     return np.array([data.site(name).xpos if kind == "site" else data.body(name).xpos
@@ -281,7 +272,7 @@ def make_clip(height: int = 240, width: int = 416, frames: range = range(NUM_FRA
     try:
         for frame in frames:
             set_pose(model, data, frame)
-            T_world_cam = camera_pose(data, "cam")
+            T_world_cam = opencv_pose(data, model.camera("cam").id)
             image, depth_m, geom_id = renderer.render(data)
             kp_world = keypoints_world(model, data)  # (21, 3)
             keypoints.append((kp_world - T_world_cam[:3, 3]) @ T_world_cam[:3, :3])
@@ -289,7 +280,7 @@ def make_clip(height: int = 240, width: int = 416, frames: range = range(NUM_FRA
             mask.append(np.isin(geom_id, hand_geoms))
     finally:
         renderer.close()
-    return HandClip(keypoints=np.array(keypoints), fps=FPS, K=intrinsics(height, width, FOVY_DEG),
+    return HandClip(keypoints=np.array(keypoints), fps=FPS, K=intrinsics(np.deg2rad(FOVY_DEG), height, width),
                     image_size=(height, width), rgb=np.array(rgb), depth=np.array(depth),
                     hand_mask=np.array(mask), side="right", T_world_cam=np.array(poses), text=TEXT)
 

@@ -13,6 +13,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 
 from h2r.formats.hand_clip import load_hand_clip  # noqa: E402
+from h2r.sim.camera import intrinsics, opencv_pose  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
@@ -99,8 +100,8 @@ def test_camera_pose_intrinsics_and_depth_match_a_known_plane_and_sphere():
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    T_world_cam = script.camera_pose(data, "c")
-    K = script.intrinsics(height, width, fovy)
+    T_world_cam = opencv_pose(data, model.camera("c").id)
+    K = intrinsics(np.deg2rad(fovy), height, width)
     renderer = script.FrameRenderer(model, height, width, "c")
     rgb, depth_m, geom_id = renderer.render(data)
     renderer.close()
