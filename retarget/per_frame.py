@@ -13,7 +13,8 @@ import numpy as np
 from retarget.objective import FrameObjective
 from retarget.targets import HandTargets
 
-FIRST_FRAME_ITERATIONS = 200  # the first frame starts from q_rest, far from its solution
+FIRST_FRAME_ITERATIONS = 200  # the first frame starts far from its solution ...
+FIRST_FRAME_STARTS = 8  # ... from q_rest and seeded random configurations (an arm IK has local minima)
 
 
 def _box_step(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -70,6 +71,15 @@ class PerFrameSolver:
                     break
         return q
 
+    def _solve_first(self, q_init: np.ndarray, p: np.ndarray, tolerance: float) -> np.ndarray:
+        """The best of several starts for a frame with no previous solution."""
+        spec = self.objective.spec
+        rng = np.random.default_rng(0)
+        starts = [q_init, *rng.uniform(spec.q_lower, spec.q_upper, (FIRST_FRAME_STARTS - 1, spec.nq))]
+        solutions = [self.solve_frame(q0, p, spec.q_lower, spec.q_upper, FIRST_FRAME_ITERATIONS, tolerance)
+                     for q0 in starts]
+        return min(solutions, key=lambda q: self._cost(q, p)[0])
+
     def solve(self, targets: HandTargets, fps: float, velocity_limits: bool, q_init: np.ndarray,
               previous_weight: float, iterations: int, tolerance: float) -> np.ndarray:
         """``q (T, nq)`` solved frame by frame; ``q_init (nq,)`` seeds the first visible frame."""
@@ -82,8 +92,7 @@ class PerFrameSolver:
             return q_out
         step_max = spec.v_max / fps if velocity_limits else np.full(spec.nq, np.inf)
         first = visible[0]
-        q = self.solve_frame(q_init, params[:, first], spec.q_lower, spec.q_upper,
-                             FIRST_FRAME_ITERATIONS, tolerance)
+        q = self._solve_first(q_init, params[:, first], tolerance)
         q_out[:first + 1] = q
         sqrt_previous = np.sqrt(previous_weight)
         for t in range(first + 1, T):

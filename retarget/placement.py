@@ -1,8 +1,9 @@
 """Robot placement: the base pose ``T_cam_base`` so that a wrist trajectory is reachable with margin.
 
-The base stands where the human forearm came from (opposite the mean wrist → fingers direction, in the
-horizontal plane), upright along ``up_cam``, at the distance and height that puts the centre of the
-wrist trajectory at a comfortable point of the arm's workspace.
+The base stands upright along ``up_cam``; its yaw and position make the arm's rest posture
+(``RetargetSpec.q_rest``, joints away from their limits) hold the wrist at the trajectory's mean palm
+pose, as closely as a rotation about the up axis allows. The motion then stays near the middle of the
+joint ranges.
 """
 
 from __future__ import annotations
@@ -21,11 +22,11 @@ UP_CAM = np.array([0.0, -1.0, 0.0])  # OpenCV camera: y points down, so "up" is 
 
 @dataclass(frozen=True)
 class Workspace:
-    """Where the arm reaches, in the base frame: a sphere about the shoulder."""
+    """Where the arm reaches, in the base frame: a sphere about the shoulder, and the rest pose."""
 
     shoulder: np.ndarray  # (3,) base frame, metres
     reach_m: float  # largest shoulder → wrist distance seen over sampled configurations
-    comfortable: np.ndarray  # (3,) base frame: where the centre of a trajectory goes
+    T_base_ee_rest: np.ndarray  # (4, 4) the ee frame at q_rest
 
 
 def arm_workspace(kin: CasadiKinematics, spec: RetargetSpec, samples: int = 2000, seed: int = 0) -> Workspace:
@@ -41,8 +42,15 @@ def arm_workspace(kin: CasadiKinematics, spec: RetargetSpec, samples: int = 2000
     shoulder_joint = kin.model.getJointId(spec.arm_joints[min(1, len(spec.arm_joints) - 1)])
     shoulder = np.array(data.oMi[shoulder_joint].translation)  # second arm joint: the shoulder pitch
     reach = float(np.linalg.norm(ee - shoulder, axis=1).max())
-    forward = np.array([1.0, 0.0, -0.3]) / np.linalg.norm([1.0, 0.0, -0.3])
-    return Workspace(shoulder=shoulder, reach_m=reach, comfortable=shoulder + 0.55 * reach * forward)
+    T_rest = pin.updateFramePlacement(kin.model, data, kin.frame_id(spec.ee_frame)).homogeneous
+    return Workspace(shoulder=shoulder, reach_m=reach, T_base_ee_rest=np.array(T_rest))
+
+
+def _level_frame(up: np.ndarray) -> np.ndarray:
+    """A rotation (camera frame) whose z axis is ``up``."""
+    x = np.cross([0.0, 0.0, 1.0], up) if abs(up[2]) < 0.9 else np.cross([1.0, 0.0, 0.0], up)
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(up, x), up], axis=1)
 
 
 def auto_base_pose(T_cam_palm: np.ndarray, valid: np.ndarray, workspace: Workspace,
@@ -50,17 +58,17 @@ def auto_base_pose(T_cam_palm: np.ndarray, valid: np.ndarray, workspace: Workspa
     """``T_cam_base (4, 4)`` for palm poses ``(T, 4, 4)`` (camera frame); only ``valid`` frames count."""
     if not valid.any():
         raise RetargetError("no frame has a visible hand, so the robot cannot be placed; check the clip")
-    up = np.asarray(up_cam, float) / np.linalg.norm(up_cam)
-    reach_dir = T_cam_palm[valid, :3, 2].mean(axis=0)  # mean wrist → fingers: the arm reaches this way
-    reach_dir -= reach_dir.dot(up) * up
-    if np.linalg.norm(reach_dir) < 1e-6:  # fingers straight up or down: reach away from the camera
-        reach_dir = np.array([0.0, 0.0, 1.0]) - up[2] * up
-    x = reach_dir / np.linalg.norm(reach_dir)
-    R_cam_base = np.stack([x, np.cross(up, x), up], axis=1)
-    centre = T_cam_palm[valid, :3, 3].mean(axis=0)
+    U, _, Vt = np.linalg.svd(T_cam_palm[valid, :3, :3].mean(axis=0))
+    R_mean = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt  # chordal mean of the palm rotations
+    A = _level_frame(np.asarray(up_cam, float) / np.linalg.norm(up_cam))
+    R_rest = workspace.T_base_ee_rest[:3, :3]
+    M = R_rest @ R_mean.T @ A  # maximise trace(Rz(yaw) M) for R_cam_base = A Rz(yaw)
+    yaw = np.arctan2(M[0, 1] - M[1, 0], M[0, 0] + M[1, 1])
+    c, s = np.cos(yaw), np.sin(yaw)
+    R_cam_base = A @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     T = np.eye(4)
     T[:3, :3] = R_cam_base
-    T[:3, 3] = centre - R_cam_base @ workspace.comfortable
+    T[:3, 3] = T_cam_palm[valid, :3, 3].mean(axis=0) - R_cam_base @ workspace.T_base_ee_rest[:3, 3]
     return T
 
 

@@ -1,0 +1,65 @@
+"""``h2r retarget``: a hand clip to a robot joint trajectory (and its report)."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from h2r.errors import H2RError
+
+MODES = ("trajectory", "per-frame")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("retarget", help="retarget a hand clip to a robot joint trajectory",
+                              description="Solve arm + hand joints that follow the clip's wrist pose and fingers "
+                                          "(CasADi/IPOPT), within joint and velocity limits.")
+    p.add_argument("clip", help="hand clip .npz (keypoints, fps, camera, side)")
+    p.add_argument("--robot", default="panda_inspire", help="robot name (see `h2r robots`) or robot .yaml file")
+    p.add_argument("-o", "--output", required=True, help="output trajectory .npz")
+    p.add_argument("--report", help="report .json (default: beside the output, TRAJ.report.json)")
+    p.add_argument("--mode", choices=MODES, default="trajectory",
+                   help="trajectory: whole-clip optimisation (default); per-frame: fast, warm-started frame by frame")
+    p.add_argument("--base-pose", type=float, nargs="+", metavar="V",
+                   help="robot base in the camera frame: x y z roll pitch yaw (m, rad) or 16 numbers of a 4x4 "
+                        "(row-major); default: placed automatically so the wrist path is reachable")
+    p.add_argument("--preview", help="also write a .png (a strip of frames) or .mp4 preview of the fit")
+    p.set_defaults(func=run)
+
+
+def base_pose(values: list[float] | None) -> np.ndarray | None:
+    """A 4x4 pose from 6 (xyz + rpy) or 16 numbers; None stays None."""
+    from retarget.placement import pose_from_xyz_rpy
+
+    if values is None:
+        return None
+    if len(values) == 6:
+        return pose_from_xyz_rpy(np.array(values))
+    if len(values) == 16:
+        return np.array(values, dtype=float).reshape(4, 4)
+    raise H2RError(f"--base-pose takes 6 numbers (x y z roll pitch yaw) or 16 (a 4x4), got {len(values)}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from h2r.formats.hand_clip import load_hand_clip
+    from h2r.formats.trajectory import save_trajectory
+    from h2r.retargeting import retarget_clip
+    from h2r.robots import load_robot
+
+    if args.preview and not args.preview.lower().endswith((".png", ".mp4")):
+        raise H2RError(f"{args.preview}: preview must be a .png or .mp4 file")
+    T_cam_base = base_pose(args.base_pose)
+    clip = load_hand_clip(args.clip)
+    trajectory, result = retarget_clip(clip, args.robot, mode=args.mode, T_cam_base=T_cam_base)
+    save_trajectory(args.output, trajectory, result.report, args.report)
+    if args.preview:
+        from h2r.retarget_preview import write_preview
+
+        write_preview(args.preview, clip, trajectory, load_robot(args.robot))
+    r = result.report
+    print(f"wrote {args.output}: {r['frames']} frames, fingertip error {r['fingertip_err_mm']['mean']:.1f} mm mean, "
+          f"{r['solve_time_s']:.2f} s ({r['solver']})")
+    for warning in r["warnings"]:
+        print(f"warning: {warning}")
+    return 0

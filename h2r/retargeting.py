@@ -1,0 +1,55 @@
+"""Glue between the robot registry and the ``retarget`` library: specs, per-robot configs, clips.
+
+Per-robot weight defaults live in :data:`CONFIG_OVERRIDES` (keyed by the robot's hand name).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import lru_cache
+
+import numpy as np
+
+from h2r.formats.hand_clip import HandClip
+from h2r.formats.trajectory import Trajectory
+from h2r.robots import Robot, load_robot
+from retarget.retargeter import Retargeter, RetargetResult
+from retarget.spec import RetargetConfig, RetargetSpec
+
+CONFIG_OVERRIDES: dict[str, dict] = {
+    # A parallel gripper has two "fingertips" and no intermediates: its pinch is its whole motion.
+    "panda_hand": {"wrist_rotation": 3e2, "pinch": 1e4},
+}
+
+
+def retarget_spec(robot: Robot) -> RetargetSpec:
+    """The ``retarget`` library's view of a registered robot."""
+    return RetargetSpec(
+        ee_frame=robot.ee_frame, joint_names=robot.joint_names, arm_joints=robot.arm_joints,
+        hand_joints=robot.hand_joints, q_lower=robot.q_lower, q_upper=robot.q_upper, v_max=robot.v_max,
+        fingertip_frames=robot.fingertip_frames, fingertip_keypoints=robot.fingertip_keypoints,
+        intermediate_frames=robot.intermediate_frames, intermediate_keypoints=robot.intermediate_keypoints,
+        hand_scale=robot.hand_scale, side=robot.side)
+
+
+def default_config(robot: Robot, **overrides) -> RetargetConfig:
+    """The retargeting weights for ``robot``: library defaults, this robot's overrides, then ``overrides``."""
+    return dataclasses.replace(RetargetConfig(), **{**CONFIG_OVERRIDES.get(robot.hand, {}), **overrides})
+
+
+@lru_cache(maxsize=8)
+def _retargeter(robot_name: str, config: RetargetConfig) -> Retargeter:
+    robot = load_robot(robot_name)
+    return Retargeter(robot.model, retarget_spec(robot), config)
+
+
+def retarget_clip(clip: HandClip, robot_name: str, mode: str = "trajectory", T_cam_base: np.ndarray | None = None,
+                  config: RetargetConfig | None = None) -> tuple[Trajectory, RetargetResult]:
+    """Retarget a hand clip onto a registered robot (or a robot YAML file)."""
+    robot = load_robot(robot_name)
+    retargeter = _retargeter(robot_name, config or default_config(robot))
+    result = retargeter.retarget(clip.keypoints, clip.fps, clip.side, T_cam_base=T_cam_base, mode=mode)
+    trajectory = Trajectory(q=result.q, joint_names=robot.joint_names, fps=clip.fps, robot=robot_name,
+                            T_cam_base=result.T_cam_base)
+    report = {"robot": robot_name, "clip_side": clip.side, **result.report}
+    return trajectory, dataclasses.replace(result, report=report)
