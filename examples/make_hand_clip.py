@@ -35,13 +35,14 @@ CAN_POS = np.array([0.0, 0.02, CAN_HALF_HEIGHT])
 SKIN = "0.87 0.66 0.54 1"
 TEXT = "a right hand reaches for a red can on a checked table cloth, grasps it and lifts it"
 
-# Fingers in the hand frame (x palm normal, y toward the thumb, z wrist -> middle finger), metres:
+# Fingers in the hand frame (x palm normal, y toward the thumb, z wrist -> middle MCP: the palm
+# convention of retarget.hand_frame, so the hand body's frame is the keypoints' palm frame), metres:
 # (MCP position, proximal/middle/distal lengths, radius).
 FINGERS = {
-    "index": ((0.0, 0.030, 0.088), (0.044, 0.026, 0.020), 0.0088),
-    "middle": ((0.0, 0.009, 0.092), (0.048, 0.029, 0.021), 0.0090),
-    "ring": ((0.0, -0.012, 0.087), (0.044, 0.027, 0.020), 0.0085),
-    "little": ((0.0, -0.031, 0.078), (0.035, 0.020, 0.018), 0.0078),
+    "index": ((0.0, 0.021, 0.088), (0.044, 0.026, 0.020), 0.0088),
+    "middle": ((0.0, 0.0, 0.092), (0.048, 0.029, 0.021), 0.0090),
+    "ring": ((0.0, -0.021, 0.087), (0.044, 0.027, 0.020), 0.0085),
+    "little": ((0.0, -0.040, 0.078), (0.035, 0.020, 0.018), 0.0078),
 }
 THUMB_CMC = np.array([0.006, 0.024, 0.022])
 THUMB_DIRECTION = np.array([0.30, 0.75, 0.60])  # metacarpal axis, hand frame
@@ -93,7 +94,7 @@ def hand_xml() -> str:
         '<body name="hand"><freejoint name="hand_root"/>'
         '<site name="wrist" pos="0 0 0" size="0.002"/>'
         '<geom name="palm" type="ellipsoid" pos="0 0 0.048" size="0.016 0.044 0.05" material="skin"/>'
-        '<geom name="palm_knuckles" type="capsule" fromto="0 0.028 0.082 0 -0.030 0.074" size="0.014" material="skin"/>'
+        '<geom name="palm_knuckles" type="capsule" fromto="0 0.019 0.082 0 -0.039 0.074" size="0.014" material="skin"/>'
         '<geom name="wrist" type="ellipsoid" pos="0 0 0.0" size="0.017 0.029 0.035" material="skin"/>'
         '<geom name="forearm" type="capsule" fromto="0 0 -0.055 0 0 -0.30" size="0.03" material="sleeve"/>'
         + fingers + thumb + "</body>")

@@ -14,6 +14,7 @@ import mujoco  # noqa: E402
 
 from h2r.formats.hand_clip import load_hand_clip  # noqa: E402
 from h2r.sim.camera import intrinsics, opencv_pose  # noqa: E402
+from retarget.hand_frame import palm_poses  # noqa: E402
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
@@ -70,6 +71,15 @@ def test_keypoints_follow_mediapipe_order_and_a_right_hand(clip):
     palm_normal = np.cross(grasp[5] - grasp[17], grasp[9] - grasp[0])
     assert all((grasp[tip] - grasp[tip - 3]) @ palm_normal > 0 for tip in (8, 12, 16, 20))
     assert (grasp[4] - grasp[0]) @ (grasp[5] - grasp[17]) > 0  # the thumb is on the index side
+
+
+def test_palm_frame_from_the_keypoints_is_the_hand_models_frame(clip):
+    _, rotations, _ = _script().hand_motion(np.arange(clip.num_frames, dtype=float))
+    R_cam_hand = clip.T_world_cam[:, :3, :3].transpose(0, 2, 1) @ rotations.as_matrix()  # (T, 3, 3)
+    T_cam_palm, valid = palm_poses(clip.keypoints, "right")
+    assert valid.all()
+    np.testing.assert_allclose(T_cam_palm[:, :3, :3], R_cam_hand, atol=1e-9)
+    np.testing.assert_allclose(T_cam_palm[:, :3, 3], clip.keypoints[:, 0], atol=1e-12)
 
 
 def test_depth_at_the_projected_wrist_is_just_in_front_of_it(clip):
