@@ -35,11 +35,6 @@ def digest(*items: object) -> str:
     return hashlib.sha256("\x1f".join(repr(i) for i in items).encode()).hexdigest()[:16]
 
 
-def file_digest(path: Path) -> str:
-    """A short hash of a file's bytes."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
-
-
 def colored(mesh: trimesh.Trimesh, rgba: tuple[float, ...] | np.ndarray) -> trimesh.Trimesh:
     """``mesh`` with every face set to one colour (RGBA in [0, 1])."""
     mesh = mesh.copy()
