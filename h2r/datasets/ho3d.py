@@ -55,9 +55,10 @@ def load_ho3d(sequence_dir: str | os.PathLike, fps: float = HO3D_FPS) -> HandCli
     if not is_ho3d_sequence_dir(sequence_dir):
         raise H2RError(f"{sequence_dir}: not an HO-3D sequence folder (needs rgb/, depth/ and meta/*.pkl)")
     frame_ids = sorted(path.stem for path in (sequence_dir / "meta").glob("*.pkl"))
-    keypoints, rgb, depth, cameras, names = [], [], [], [], set()
+    keypoints, rgb, depth, cameras, names, root_only = [], [], [], [], set(), 0
     for frame_id in frame_ids:
         meta = read_meta(sequence_dir / "meta" / f"{frame_id}.pkl")
+        root_only += np.shape(meta.get("handJoints3D")) == (3,)
         keypoints.append(_keypoints_opencv(meta.get("handJoints3D")))
         if meta.get("camMat") is not None:
             cameras.append(np.asarray(meta["camMat"], dtype=np.float64))
@@ -69,6 +70,9 @@ def load_ho3d(sequence_dir: str | os.PathLike, fps: float = HO3D_FPS) -> HandCli
         raise H2RError(f"{sequence_dir}: no meta file has camMat (the camera intrinsics)")
     if any(not np.allclose(K, cameras[0]) for K in cameras):
         raise H2RError(f"{sequence_dir}: camMat changes between frames; load one camera's sequence")
+    if root_only and np.isnan(keypoints).all():
+        raise H2RError(f"{sequence_dir}: only the wrist is annotated (HO-3D's evaluation split); "
+                       "use a sequence from the train split")
     rgb_array = np.stack(rgb)
     name = names.pop().split("_", 1)[-1].replace("_", " ") if len(names) == 1 else "object"
     try:

@@ -66,9 +66,15 @@ def test_loads_opencv_keypoints_in_mediapipe_order(tmp_path, rgb_suffix):
     assert clip.hand_mask is None and clip.text == "a right hand manipulates the mustard bottle"
 
 
-def test_evaluation_split_without_joints_is_a_one_line_error(tmp_path):
-    sequence = _write_sequence(tmp_path, ".jpg", annotated=(False, False, False))
+def test_sequences_without_joints_are_one_line_errors(tmp_path):
+    sequence = _write_sequence(tmp_path / "a", ".jpg", annotated=(False, False, False))
     with pytest.raises(H2RError, match="no frame has a visible hand"):
+        load_ho3d(sequence)
+    sequence = _write_sequence(tmp_path / "b", ".jpg")
+    for frame_id in ("0000", "0001", "0002"):  # the evaluation split: the root joint only
+        with open(sequence / "meta" / f"{frame_id}.pkl", "wb") as file:
+            pickle.dump({"handJoints3D": np.array([0.0, 0.0, -0.5]), "camMat": CAM}, file, protocol=2)
+    with pytest.raises(H2RError, match="evaluation split"):
         load_ho3d(sequence)
 
 
