@@ -25,7 +25,7 @@ import imageio.v2 as imageio
 import numpy as np
 
 from h2r.errors import H2RError
-from h2r.formats.hand_clip import HandClip
+from h2r.formats.hand_clip import SIDES, HandClip
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm")
 DEFAULT_HFOV_DEG = 60.0
@@ -68,6 +68,8 @@ def load_video(path: str | os.PathLike, detector: HandDetector, *, depth_dir: st
                K: np.ndarray | None = None, side: str = "right", text: str = "",
                lift: LiftConfig = LiftConfig()) -> HandClip:
     """Detect one hand in every frame of a video and lift it to a hand clip (fps from the video)."""
+    if side not in SIDES:
+        raise H2RError(f"unknown hand side {side!r}; valid sides: {', '.join(SIDES)}")
     rgb, fps = read_video(path)
     height, width = rgb.shape[1:3]
     K = default_intrinsics(height, width) if K is None else np.asarray(K, dtype=np.float64)

@@ -33,9 +33,9 @@ MAX_KEYPOINT_DISTANCE_M = 5.0  # farther than this from the camera: almost surel
 MAX_DEPTH_MM = np.iinfo(np.uint16).max
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class HandClip:
-    """A validated hand clip (see the module docstring for shapes, units and frames)."""
+    """A validated hand clip (see the module docstring for shapes, units and frames); compared by identity."""
 
     keypoints: np.ndarray  # (T, 21, 3) camera frame, metres, NaN = unseen
     fps: float
