@@ -49,7 +49,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=20)
     args = parser.parse_args()
     rows = []
-    print(f"{'robot':20s} {'geoms':>5s} {'link_poses ms':>14s} {'pinocchio ms':>13s} {'speed-up':>8s} {'max |diff|':>10s}")
+    print(f"{'robot':20s} {'geoms':>5s} {'link_poses ms':>14s} {'pinocchio ms':>13s} {'speed-up':>8s} "
+          f"{'max |diff|':>10s}")
     for name in robot_names():
         robot = load_robot(name)
         q = np.random.default_rng(0).uniform(robot.q_lower, robot.q_upper, (args.frames, robot.nq))

@@ -135,44 +135,59 @@ def _rpy(R: np.ndarray) -> tuple[float, float, float]:
     return (float(np.arctan2(R[2, 1], R[2, 2])), float(np.arcsin(-R[2, 0])), float(np.arctan2(R[1, 0], R[0, 0])))
 
 
-def _right_hand() -> tuple[list[_Joint], dict[str, trimesh.Trimesh]]:
-    """Joints and link meshes of the right hand."""
-    joints: list[_Joint] = []
-    meshes = {ROOT_LINK: _palm_mesh()}
-    for finger in FINGERS:
-        length = PROXIMAL_LENGTH + DISTAL_LENGTH[finger]
-        roll = float(np.arcsin((MCP_Y[finger] - TIP_Y[finger]) / length))  # splay so the tip lands at TIP_Y
-        proximal, intermediate, tip = f"{finger}_proximal", f"{finger}_intermediate", f"{finger}_tip"
-        joints += [
-            _Joint(f"{proximal}_joint", ROOT_LINK, proximal, (0.0, MCP_Y[finger], MCP_Z), (roll, 0.0, 0.0),
-                   (0.0, 1.0, 0.0), (0.0, FINGER_UPPER)),
-            _Joint(f"{intermediate}_joint", proximal, intermediate, (0.0, 0.0, PROXIMAL_LENGTH), axis=(0.0, 1.0, 0.0),
-                   limits=(FINGER_MIMIC[1], 1.56), mimic=(f"{proximal}_joint", *FINGER_MIMIC)),
-            _Joint(f"{tip}_joint", intermediate, tip, (0.0, 0.0, DISTAL_LENGTH[finger]))]
-        meshes[proximal], meshes[intermediate] = _finger_meshes(DISTAL_LENGTH[finger])
+Part = tuple[list[_Joint], dict[str, trimesh.Trimesh]]  # joints, and meshes by link name
+
+
+def _finger(finger: str) -> Part:
+    length = PROXIMAL_LENGTH + DISTAL_LENGTH[finger]
+    roll = float(np.arcsin((MCP_Y[finger] - TIP_Y[finger]) / length))  # splay so the tip lands at TIP_Y
+    proximal, intermediate, tip = f"{finger}_proximal", f"{finger}_intermediate", f"{finger}_tip"
+    joints = [
+        _Joint(f"{proximal}_joint", ROOT_LINK, proximal, (0.0, MCP_Y[finger], MCP_Z), (roll, 0.0, 0.0),
+               (0.0, 1.0, 0.0), (0.0, FINGER_UPPER)),
+        _Joint(f"{intermediate}_joint", proximal, intermediate, (0.0, 0.0, PROXIMAL_LENGTH), axis=(0.0, 1.0, 0.0),
+               limits=(FINGER_MIMIC[1], 1.56), mimic=(f"{proximal}_joint", *FINGER_MIMIC)),
+        _Joint(f"{tip}_joint", intermediate, tip, (0.0, 0.0, DISTAL_LENGTH[finger]))]
+    return joints, dict(zip((proximal, intermediate), _finger_meshes(DISTAL_LENGTH[finger])))
+
+
+def _thumb() -> Part:
     base, l1, l2 = THUMB_SEGMENTS
     l3 = float(np.linalg.norm(THUMB_TIP_AT_ZERO - THUMB_YAW_ORIGIN)) - sum(THUMB_SEGMENTS)
     R_thumb = _thumb_rotation()
-    joints += [
+    pitch = "thumb_proximal_pitch_joint"
+    joints = [
         _Joint("thumb_proximal_yaw_joint", ROOT_LINK, "thumb_proximal_base", tuple(THUMB_YAW_ORIGIN),
                axis=(0.0, 0.0, -1.0), limits=(0.0, THUMB_YAW_UPPER)),
-        _Joint("thumb_proximal_pitch_joint", "thumb_proximal_base", "thumb_proximal", tuple(base * R_thumb[:, 2]),
+        _Joint(pitch, "thumb_proximal_base", "thumb_proximal", tuple(base * R_thumb[:, 2]),
                _rpy(R_thumb), (0.0, 1.0, 0.0), (0.0, THUMB_PITCH_UPPER)),
         _Joint("thumb_intermediate_joint", "thumb_proximal", "thumb_intermediate", (0.0, 0.0, l1),
-               axis=(0.0, 1.0, 0.0), limits=(0.0, 0.8), mimic=("thumb_proximal_pitch_joint", THUMB_INTERMEDIATE_MIMIC, 0.0)),
+               axis=(0.0, 1.0, 0.0), limits=(0.0, 0.8), mimic=(pitch, THUMB_INTERMEDIATE_MIMIC, 0.0)),
         _Joint("thumb_distal_joint", "thumb_intermediate", "thumb_distal", (0.0, 0.0, l2),
-               axis=(0.0, 1.0, 0.0), limits=(0.0, 0.4), mimic=("thumb_proximal_pitch_joint", THUMB_DISTAL_MIMIC, 0.0)),
+               axis=(0.0, 1.0, 0.0), limits=(0.0, 0.4), mimic=(pitch, THUMB_DISTAL_MIMIC, 0.0)),
         _Joint("thumb_tip_joint", "thumb_distal", "thumb_tip", (0.0, 0.0, l3))]
-    meshes["thumb_proximal_base"] = trimesh.util.concatenate([
-        _knuckle(0.010, 0.014, JOINT_RGBA).apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0])),
-        _segment([0, 0, 0], base * R_thumb[:, 2], 0.0095, PALM_RGBA)])
-    meshes["thumb_proximal"] = trimesh.util.concatenate([
-        _knuckle(0.009, 0.018, JOINT_RGBA), _segment([0, 0, 0.004], [0, 0, l1 - 0.004], 0.0088, SHELL_RGBA)])
-    meshes["thumb_intermediate"] = trimesh.util.concatenate([
-        _knuckle(0.0085, 0.017, JOINT_RGBA), _segment([0, 0, 0.004], [0, 0, l2 - 0.003], 0.0082, SHELL_RGBA)])
-    meshes["thumb_distal"] = trimesh.util.concatenate([
-        _knuckle(0.008, 0.016, JOINT_RGBA), _segment([0, 0, 0.004], [0, 0, l3 - 0.007], 0.0078, SHELL_RGBA),
-        _pad([0.0038, 0, l3 - 0.013], [0.0048, 0.0065, 0.010], PAD_RGBA)])
+    upright = trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0])  # the yaw knuckle stands along z
+    meshes = {
+        "thumb_proximal_base": trimesh.util.concatenate([
+            _knuckle(0.010, 0.014, JOINT_RGBA).apply_transform(upright),
+            _segment([0, 0, 0], base * R_thumb[:, 2], 0.0095, PALM_RGBA)]),
+        "thumb_proximal": trimesh.util.concatenate([
+            _knuckle(0.009, 0.018, JOINT_RGBA), _segment([0, 0, 0.004], [0, 0, l1 - 0.004], 0.0088, SHELL_RGBA)]),
+        "thumb_intermediate": trimesh.util.concatenate([
+            _knuckle(0.0085, 0.017, JOINT_RGBA), _segment([0, 0, 0.004], [0, 0, l2 - 0.003], 0.0082, SHELL_RGBA)]),
+        "thumb_distal": trimesh.util.concatenate([
+            _knuckle(0.008, 0.016, JOINT_RGBA), _segment([0, 0, 0.004], [0, 0, l3 - 0.007], 0.0078, SHELL_RGBA),
+            _pad([0.0038, 0, l3 - 0.013], [0.0048, 0.0065, 0.010], PAD_RGBA)])}
+    return joints, meshes
+
+
+def _right_hand() -> Part:
+    """Joints and link meshes of the right hand."""
+    joints: list[_Joint] = []
+    meshes = {ROOT_LINK: _palm_mesh()}
+    for part_joints, part_meshes in [_finger(f) for f in FINGERS] + [_thumb()]:
+        joints += part_joints
+        meshes.update(part_meshes)
     return joints, meshes
 
 

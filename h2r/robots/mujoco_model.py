@@ -44,10 +44,10 @@ def _set_inertia(body: mujoco.MjsBody, inertia: pin.Inertia) -> None:
     if inertia.mass < MIN_MASS:
         body.mass, body.ipos, body.inertia = MIN_MASS, np.zeros(3), np.full(3, 1e-9)
         return
-    I = inertia.inertia
+    inertia_com = inertia.inertia  # (3, 3) about the centre of mass, joint-frame axes
     body.mass = inertia.mass
     body.ipos = inertia.lever
-    body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+    body.fullinertia = [inertia_com[i, j] for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))]
 
 
 def _add_geoms(spec: mujoco.MjSpec, bodies: list, geometry: pin.GeometryModel, visual: bool) -> None:
@@ -90,7 +90,8 @@ def build_mujoco_spec(robot: Robot, collisions: bool = True) -> mujoco.MjSpec:
         _set_inertia(body, model.inertias[j])
         body.gravcomp = 1.0  # like the arms' own controllers, actuators work against gravity-free links
         kind, axis = joint_axis(model.joints[j])
-        joint = body.add_joint(name=name, axis=axis, range=[model.lowerPositionLimit[j - 1], model.upperPositionLimit[j - 1]],
+        limits = [model.lowerPositionLimit[j - 1], model.upperPositionLimit[j - 1]]
+        joint = body.add_joint(name=name, axis=axis, range=limits,
                                type=mujoco.mjtJoint.mjJNT_HINGE if kind == "revolute" else mujoco.mjtJoint.mjJNT_SLIDE)
         joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
         effort = float(model.effortLimit[j - 1]) or 1.0

@@ -27,7 +27,8 @@ from h2r.errors import H2RError
 from h2r.robots.assembly import Frame, Pose, UrdfPart, resolve_mesh_path
 from h2r.robots.build import RobotEntry, build_robot
 from h2r.robots.erd import erd_path
-from h2r.robots.inspire import ROOT_LINK as INSPIRE_ROOT, inspire_urdf
+from h2r.robots.inspire import ROOT_LINK as INSPIRE_ROOT
+from h2r.robots.inspire import inspire_urdf
 from h2r.robots.spec import Robot
 
 DEFAULT_ROBOT = "panda_inspire"
@@ -84,7 +85,8 @@ def _panda_gripper() -> RobotEntry:
         name="panda_gripper", arm=arm_name, hand="panda_hand", side=None, arm_part=arm_part,
         hand_part=UrdfPart(erd_path(PANDA_URDF), root_link="panda_hand"), mount=mount, palm=Pose(),
         fingertips=(("h2r_thumb_tip", 4), ("h2r_index_tip", 8)),
-        extra_frames=(Frame("h2r_thumb_tip", "panda_leftfinger", pad), Frame("h2r_index_tip", "panda_rightfinger", pad)))
+        extra_frames=(Frame("h2r_thumb_tip", "panda_leftfinger", pad),
+                      Frame("h2r_index_tip", "panda_rightfinger", pad)))
 
 
 _ENTRIES: dict[str, Callable[[], RobotEntry]] = {

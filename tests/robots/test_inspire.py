@@ -97,11 +97,12 @@ def test_left_hand_is_the_mirror_image_of_the_right(right, left):
     M = np.diag([1.0, -1.0, 1.0])
     for q in random_q(right, 20, seed=6):
         q_hand = q[len(right.arm_joints):]
-        r, l = hand_frames(right, q_hand), hand_frames(left, q_hand)
-        for name in r:
-            if name in l and name not in ("universe",) and not name.startswith("panda"):
-                np.testing.assert_allclose(l[name][:3, 3], M @ r[name][:3, 3], atol=1e-9, err_msg=name)
-                np.testing.assert_allclose(l[name][:3, :3], M @ r[name][:3, :3] @ M, atol=1e-9, err_msg=name)
+        r_frames, l_frames = hand_frames(right, q_hand), hand_frames(left, q_hand)
+        for name, T_r in r_frames.items():
+            if name in l_frames and name != "universe" and not name.startswith("panda"):
+                T_l = l_frames[name]
+                np.testing.assert_allclose(T_l[:3, 3], M @ T_r[:3, 3], atol=1e-9, err_msg=name)
+                np.testing.assert_allclose(T_l[:3, :3], M @ T_r[:3, :3] @ M, atol=1e-9, err_msg=name)
     right_geoms, left_geoms = right.visual_geometries(), left.visual_geometries()
     for g_r, g_l in zip(right_geoms, left_geoms):
         if g_r.is_eef:
