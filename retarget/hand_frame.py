@@ -9,16 +9,17 @@ from __future__ import annotations
 import numpy as np
 
 WRIST, INDEX_MCP, MIDDLE_MCP, RING_MCP, LITTLE_MCP = 0, 5, 9, 13, 17
-PALM_KEYPOINTS = (WRIST, INDEX_MCP, MIDDLE_MCP, LITTLE_MCP)
+PALM_KEYPOINTS = (WRIST, INDEX_MCP, MIDDLE_MCP, RING_MCP, LITTLE_MCP)
 MIRROR = np.diag([-1.0, 1.0, 1.0])  # reflection of the camera frame across its y-z plane
 FLIP_Y = np.diag([1.0, -1.0, 1.0])  # keeps a mirrored frame a proper rotation
 
-# MCP keypoints in the right-hand palm frame of an average adult hand (metres), in the palm plane x = 0.
+# MCP keypoints in the right-hand palm frame of an average adult hand (metres): in the palm plane x = 0,
+# the middle MCP on the z axis (z is wrist → middle MCP by definition).
 CANONICAL_MCP_PALM = {
-    INDEX_MCP: (0.0, 0.025, 0.085),
-    MIDDLE_MCP: (0.0, 0.003, 0.090),
-    RING_MCP: (0.0, -0.017, 0.085),
-    LITTLE_MCP: (0.0, -0.035, 0.078),
+    INDEX_MCP: (0.0, 0.022, 0.087),
+    MIDDLE_MCP: (0.0, 0.0, 0.090),
+    RING_MCP: (0.0, -0.020, 0.085),
+    LITTLE_MCP: (0.0, -0.038, 0.078),
 }
 
 
@@ -28,8 +29,8 @@ def mirror_keypoints(keypoints: np.ndarray) -> np.ndarray:
 
 
 def _right_palm_rotation(palm_points: np.ndarray) -> np.ndarray:
-    """``R_cam_palm (T, 3, 3)`` of right hands from their wrist, index, middle and little MCPs (T, 4, 3)."""
-    wrist, index, middle, little = (palm_points[:, i] for i in range(4))
+    """``R_cam_palm (T, 3, 3)`` of right hands from their wrist and index, middle, ring, little MCPs (T, 5, 3)."""
+    wrist, index, middle, _, little = (palm_points[:, i] for i in range(5))
     centred = palm_points - palm_points.mean(axis=1, keepdims=True)
     normal = np.linalg.svd(centred)[2][:, 2]  # (T, 3) least-squares plane normal
     along = middle - wrist
@@ -44,7 +45,7 @@ def _right_palm_rotation(palm_points: np.ndarray) -> np.ndarray:
 
 def palm_poses(keypoints: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
     """``(T_cam_palm (T, 4, 4), valid (T,))`` from keypoints ``(T, 21, 3)``; invalid frames are NaN."""
-    points = keypoints[:, PALM_KEYPOINTS]  # (T, 4, 3)
+    points = keypoints[:, PALM_KEYPOINTS]  # (T, 5, 3)
     valid = np.isfinite(points).all(axis=(1, 2))
     if side == "left":
         points = mirror_keypoints(points)

@@ -81,3 +81,15 @@ def smooth_trajectory(spec, num_frames: int, fps: float, seed: int = 0, speed_fr
     amplitude = np.minimum(0.2 * span, speed_fraction * spec.v_max / omega)
     t = np.arange(num_frames)[:, None] / fps
     return centre + amplitude * np.sin(omega * t + rng.uniform(0, 2 * np.pi, spec.nq))
+
+
+@pytest.fixture(scope="session")
+def panda_allegro_model():
+    """``(model, spec)`` of a Panda with an Allegro hand, assembled from the example-robot-data URDFs."""
+    return panda_allegro()
+
+
+@pytest.fixture
+def smooth_qs():
+    """``(spec, T, fps, seed) -> (T, nq)`` smooth joint trajectories within position and velocity limits."""
+    return smooth_trajectory
