@@ -81,3 +81,17 @@ class Camera:
         P[2] = [0, 0, (far_m + near_m) / (far_m - near_m), -2 * far_m * near_m / (far_m - near_m)]
         P[3] = [0, 0, 1, 0]
         return P
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """``T_world_cam`` (4, 4) of an OpenCV camera at ``eye`` looking at ``target``, image up along ``up``."""
+    eye, target, up = (np.asarray(a, dtype=np.float64) for a in (eye, target, up))
+    z = target - eye
+    x = np.cross(z, up)
+    if np.linalg.norm(z) == 0 or np.linalg.norm(x) < 1e-9 * np.linalg.norm(z) * np.linalg.norm(up):
+        raise RenderError("look_at needs eye != target and an up direction not parallel to the view")
+    z, x = z / np.linalg.norm(z), x / np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+    T[:3, 3] = eye
+    return T

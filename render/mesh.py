@@ -52,6 +52,27 @@ class MeshPart:
         return len(self.faces)
 
 
+def outward_faces(part: MeshPart, max_open_edges: float = 0.05) -> np.ndarray | None:
+    """The faces (M, 3), wound counter-clockwise seen from outside, if the part is a (nearly) closed,
+    consistently oriented surface, else None. Only such parts are back-face culled; "nearly" allows
+    the hairline seams between the sub-meshes of CAD exports (at most ``max_open_edges`` of the edges
+    without a reversed twin once vertices are merged by position)."""
+    if part.num_faces == 0:
+        return None
+    _, vertex_id = np.unique(np.round(part.vertices, 6), axis=0, return_inverse=True)
+    faces = vertex_id.reshape(-1)[part.faces]
+    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64)
+    n = int(vertex_id.max()) + 1
+    directed, reverse = edges[:, 0] * n + edges[:, 1], edges[:, 1] * n + edges[:, 0]
+    sorted_directed = np.sort(directed)
+    repeated = np.mean(sorted_directed[1:] == sorted_directed[:-1])  # same edge, same direction: flipped faces
+    if repeated > 0.01 * max_open_edges or np.mean(~np.isin(directed, reverse)) > max_open_edges:
+        return None
+    v = part.vertices.astype(np.float64)[part.faces]
+    signed_volume = np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])).sum() / 6.0
+    return part.faces if signed_volume > 0 else part.faces[:, ::-1].copy()
+
+
 def part_from_trimesh(mesh: trimesh.Trimesh, name: str, is_eef: bool = False,
                       T_frame_mesh: np.ndarray | None = None) -> MeshPart:
     """A ``MeshPart`` from a trimesh (vertex, face, texture or material colours), optionally re-posed.
@@ -74,17 +95,39 @@ def part_from_trimesh(mesh: trimesh.Trimesh, name: str, is_eef: bool = False,
     return MeshPart(name, vertices, faces, rgb, is_eef)
 
 
-def simplify(part: MeshPart, max_faces: int) -> MeshPart:
+def decimate(part: MeshPart, max_faces: int) -> MeshPart:
     """Quadric-error decimation (Open3D) to at most ``max_faces`` triangles, keeping vertex colours."""
     if max_faces < 4:
         raise RenderError(f"max_faces must be at least 4, got {max_faces}")
     if part.num_faces <= max_faces:
         return part
-    o3d_mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(part.vertices.astype(np.float64)),
-                                         o3d.utility.Vector3iVector(part.faces.copy()))
-    o3d_mesh.vertex_colors = o3d.utility.Vector3dVector(part.vertex_rgb / 255.0)
-    o3d_mesh = o3d_mesh.merge_close_vertices(1e-6)
-    small = o3d_mesh.simplify_quadric_decimation(target_number_of_triangles=max_faces)
-    small.remove_unreferenced_vertices()
-    rgb = np.clip(np.asarray(small.vertex_colors) * 255.0 + 0.5, 0, 255).astype(np.uint8)
-    return MeshPart(part.name, np.asarray(small.vertices), np.asarray(small.triangles), rgb, part.is_eef)
+    mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(part.vertices.astype(np.float64)),
+                                     o3d.utility.Vector3iVector(part.faces.copy()))
+    mesh.vertex_colors = o3d.utility.Vector3dVector(part.vertex_rgb / 255.0)
+    mesh = mesh.merge_close_vertices(1e-6).simplify_quadric_decimation(target_number_of_triangles=max_faces)
+    mesh.remove_unreferenced_vertices()
+    rgb = np.clip(np.asarray(mesh.vertex_colors) * 255.0 + 0.5, 0, 255).astype(np.uint8)
+    return MeshPart(part.name, np.asarray(mesh.vertices), np.asarray(mesh.triangles), rgb, part.is_eef)
+
+
+def surface_deviation_m(original: MeshPart, simplified: MeshPart, quantile: float = 0.99) -> float:
+    """The ``quantile`` of distances (metres) from the original vertices to the simplified surface."""
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(simplified.vertices), o3d.core.Tensor(simplified.faces.astype(np.uint32)))
+    distance = scene.compute_distance(o3d.core.Tensor(original.vertices)).numpy()
+    return float(np.quantile(distance, quantile))
+
+
+def simplify(part: MeshPart, tolerance_m: float = 1e-3, min_faces: int = 256) -> MeshPart:
+    """The coarsest decimation (face budgets doubling from ``min_faces``) whose surface stays within
+    ``tolerance_m`` of the original for 99% of its vertices; at 1 mm that is sub-pixel at 480x832
+    for a robot a metre or so away."""
+    if tolerance_m <= 0:
+        raise RenderError(f"simplification tolerance must be positive, got {tolerance_m:g} m")
+    budget = min_faces
+    while budget < part.num_faces // 2:
+        candidate = decimate(part, budget)
+        if surface_deviation_m(part, candidate) <= tolerance_m:
+            return candidate
+        budget *= 2
+    return part

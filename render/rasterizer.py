@@ -14,7 +14,7 @@ import numpy as np
 
 from render.camera import Camera
 from render.errors import RenderError
-from render.mesh import MeshPart
+from render.mesh import MeshPart, outward_faces
 
 _VERTEX_SHADER = """
 #version 330
@@ -141,7 +141,13 @@ class Rasterizer:
         normals = np.concatenate([_vertex_normals(p) for p in parts])
         rgb = np.concatenate([p.vertex_rgb for p in parts]).astype(np.float32) / 255.0
         part_id = np.concatenate([np.full(len(p.vertices), i, np.int32) for i, p in enumerate(parts)])
-        faces = np.concatenate([p.faces + offsets[i] for i, p in enumerate(parts)]).astype(np.int32)
+        # Closed parts first (drawn with back-face culling, about half the triangle work), then open ones.
+        closed_faces = [outward_faces(p) for p in parts]
+        closed = [f + offsets[i] for i, f in enumerate(closed_faces) if f is not None]
+        open_ = [p.faces + offsets[i] for i, p in enumerate(parts) if closed_faces[i] is None]
+        faces = np.concatenate(closed + open_).astype(np.int32)
+        self._num_closed_indices = 3 * sum(len(f) for f in closed)
+        self._num_indices = 3 * len(faces)
         ctx = self._ctx
         interleaved = np.hstack([vertices, normals, rgb]).astype(np.float32)
         return ctx.vertex_array(self._program, [
@@ -170,18 +176,28 @@ class Rasterizer:
             rows = np.ascontiguousarray(T_cam_part[:, :, :3, :], dtype=np.float32)  # (T, P, 3, 4)
             fbo.use()
             ctx.enable(ctx.DEPTH_TEST)
+            ctx.front_face = "cw"  # image rows run top-down in the framebuffer, which mirrors the winding
             self._poses.use(0)
             self._eef.use(1)
             for t in range(T):
                 self._poses.write(rows[t].tobytes())
                 fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-                self._vao.render()
+                self._draw()
                 fbo.read_into(out.rgb[t], components=3, attachment=0, alignment=1)
                 fbo.read_into(out.depth_m[t], components=1, attachment=1, dtype="f4", alignment=1)
                 fbo.read_into(out.eef_depth_m[t], components=1, attachment=2, dtype="f4", alignment=1)
                 fbo.read_into(out.seg[t], components=1, attachment=3, dtype="i2", alignment=1)
                 out.seg[t] -= 1
         return out
+
+    def _draw(self) -> None:
+        ctx, closed = self._ctx, self._num_closed_indices
+        if closed:
+            ctx.enable(ctx.CULL_FACE)
+            self._vao.render(vertices=closed)
+            ctx.disable(ctx.CULL_FACE)
+        if self._num_indices > closed:
+            self._vao.render(vertices=self._num_indices - closed, first=closed)
 
     def release(self) -> None:
         """Free the OpenGL objects and context."""

@@ -125,7 +125,7 @@ def test_out_of_view_and_behind_camera_give_empty_streams(rasterizer: Rasterizer
 
 
 def test_near_plane_clips_geometry_straddling_the_camera(rasterizer: Rasterizer) -> None:
-    straddle = _pose(np.zeros(3), np.array([0.0, 0.0, 0.02]))  # the box spans z in [-0.02, 0.06]
+    straddle = _pose(np.zeros(3), np.array([0.12, 0.0, 0.02]))  # box: x in [0.02, 0.22], z in [-0.02, 0.06]
     far = _pose(np.zeros(3), np.array([5.0, 0.0, 1.0]))
     streams = rasterizer.render(np.stack([straddle, far, far])[None], CAMERA, near_m=0.01)
     visible = streams.depth_m[streams.mask]

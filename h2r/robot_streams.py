@@ -1,0 +1,86 @@
+"""Robot streams from a trajectory: a registry ``Robot`` + ``q (T, nq)`` + camera → ``RobotStreams``.
+
+The robot's visual meshes are simplified once (sub-pixel tolerance, see ``render.mesh.simplify``) and
+cached on disk under the h2r cache (``render-meshes``), keyed by the assembled URDF; the uploaded GPU
+(or llvmpipe) buffers are kept per robot and image size for the life of the process.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from h2r.errors import H2RError
+from h2r.io import load_npz, save_npz
+from h2r.robots import Robot
+from h2r.robots.meshes import cache_dir, digest
+from render import Camera, MeshPart, Rasterizer, RobotStreams, part_from_trimesh, simplify
+
+SIMPLIFY_TOLERANCE_M = 1e-3
+_CACHE_VERSION = 1
+
+
+def _load_cached(path) -> tuple[MeshPart, ...]:
+    data = load_npz(path)
+    return tuple(MeshPart(str(name), data[f"vertices_{i}"], data[f"faces_{i}"], data[f"rgb_{i}"], bool(eef))
+                 for i, (name, eef) in enumerate(zip(data["names"].tolist(), data["is_eef"])))
+
+
+def robot_parts(robot: Robot, tolerance_m: float = SIMPLIFY_TOLERANCE_M) -> tuple[MeshPart, ...]:
+    """The robot's visual geometries as simplified ``MeshPart``s, in ``Robot.link_poses`` order."""
+    return _robot_parts(robot, tolerance_m)
+
+
+@functools.lru_cache(maxsize=16)
+def _robot_parts(robot: Robot, tolerance_m: float) -> tuple[MeshPart, ...]:
+    path = cache_dir("render-meshes") / f"{robot.name}-{digest(robot.urdf_xml, tolerance_m, _CACHE_VERSION)}.npz"
+    if path.is_file():
+        try:
+            return _load_cached(path)
+        except (H2RError, KeyError, ValueError):
+            path.unlink(missing_ok=True)  # a stale or damaged cache entry: rebuild it
+    parts = tuple(simplify(part_from_trimesh(g.mesh, g.link, g.is_eef, g.placement), tolerance_m)
+                  for g in robot.visual_geometries())
+    arrays = {"names": np.array([p.name for p in parts]), "is_eef": np.array([p.is_eef for p in parts])}
+    for i, p in enumerate(parts):
+        arrays.update({f"vertices_{i}": p.vertices, f"faces_{i}": p.faces, f"rgb_{i}": p.vertex_rgb})
+    save_npz(path, arrays)
+    return parts
+
+
+@functools.lru_cache(maxsize=4)
+def _rasterizer(robot: Robot, height: int, width: int) -> Rasterizer:
+    return Rasterizer(robot_parts(robot), height, width)
+
+
+def camera_poses_of_base(T_cam_base: np.ndarray, num_frames: int, T_world_cam: np.ndarray | None = None) -> np.ndarray:
+    """T_cam_base per frame (T, 4, 4). ``T_cam_base`` is the base in the first frame's camera; with a
+    moving camera (``T_world_cam (T, 4, 4)``) the base stays put in the world."""
+    T_cam_base = np.asarray(T_cam_base, dtype=np.float64)
+    if T_cam_base.shape != (4, 4):
+        raise H2RError(f"T_cam_base must be a (4, 4) pose, got {T_cam_base.shape}")
+    if T_world_cam is None:
+        return np.repeat(T_cam_base[None], num_frames, axis=0)
+    T_world_cam = np.asarray(T_world_cam, dtype=np.float64)
+    if T_world_cam.shape != (num_frames, 4, 4):
+        raise H2RError(f"T_world_cam must be ({num_frames}, 4, 4) like the trajectory, got {T_world_cam.shape}")
+    return np.linalg.inv(T_world_cam) @ (T_world_cam[0] @ T_cam_base)
+
+
+def render_robot_streams(robot: Robot, q: np.ndarray, T_cam_base: np.ndarray, camera: Camera,
+                         T_world_cam: np.ndarray | None = None) -> RobotStreams:
+    """Robot RGB, depth, end-effector depth and per-geometry segmentation for ``q (T, nq)``.
+
+    ``seg`` indexes ``robot.visual_geometries()`` (``-1`` = background); see ``segment_links``.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    if q.ndim != 2 or q.shape[1] != robot.nq:
+        raise H2RError(f"q must be (T, {robot.nq}) for robot {robot.name}, got {q.shape}")
+    T_cam_geom = camera_poses_of_base(T_cam_base, len(q), T_world_cam)[:, None] @ robot.link_poses(q)
+    return _rasterizer(robot, camera.height, camera.width).render(T_cam_geom, camera)
+
+
+def segment_links(robot: Robot) -> list[str]:
+    """The link of each segmentation index of ``render_robot_streams``."""
+    return [part.name for part in robot_parts(robot)]
