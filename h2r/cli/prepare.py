@@ -1,0 +1,38 @@
+"""``h2r prepare``: cut robot episodes into world-model training clips."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from h2r.cli._common import parse_size, progress_bar
+from h2r.sim.nominal import SIGNALS
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("prepare", help="cut robot episodes into world-model training clips",
+                              description="Render the robot streams of each fixed-length window of each episode "
+                                          "and write one training example (.npz) per clip and camera.")
+    p.add_argument("episodes", help="folder of episode .npz files (from `h2r simdata`)")
+    p.add_argument("-o", "--output", required=True, help="output folder for the clips")
+    p.add_argument("--frames", type=int, default=81, help="frames per clip (default 81)")
+    p.add_argument("--size", type=parse_size, default=(480, 832), metavar="HxW", help="clip size (default 480x832)")
+    p.add_argument("--signal", choices=SIGNALS, default="nominal",
+                   help="robot signal to render: nominal (default), raw actions or logged states")
+    p.add_argument("--heldout", type=float, default=0.1, help="share of episodes held out (default 0.1)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from h2r.prepare import PrepareConfig, prepare_clips  # pulls in torch: only when the command runs
+    from h2r.robots import load_robot
+
+    cfg = PrepareConfig(frames=args.frames, height=args.size[0], width=args.size[1], signal=args.signal,
+                        heldout_fraction=args.heldout)
+    n = len(list(Path(args.episodes).glob("*.npz")))
+    with progress_bar(n, "prepare", unit="episode") as bar:
+        summary = prepare_clips(args.episodes, args.output, cfg, load_robot, on_episode=lambda _: bar.update(1))
+    print(f"wrote {len(summary['clips'])} clips to {args.output}")
+    for item in summary["skipped"]:
+        print(f"skipped {item['episode']} ({item['frames']} frames): {item['reason']}")
+    return 0

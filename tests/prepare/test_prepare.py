@@ -1,0 +1,86 @@
+"""Clip preparation: windows, static context per camera kind, signals, skipped short episodes, CLI errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from h2r.cli import main
+from h2r.io import save_npz
+from h2r.prepare import PrepareConfig, prepare_clips, state_vector
+from h2r.robots import load_robot
+from h2r.sim.episode import EpisodeConfig, generate_episode
+from render.depth import FAR_M, NEAR_M, decode_depth
+from worldmodel.data import load_clip
+
+H, W, F = 24, 32, 8
+
+
+@pytest.fixture(scope="module")
+def episodes(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("episodes")
+    robot = load_robot("panda_gripper")
+    for index, n_frames in ((0, 2 * F + 3), (1, F - 2)):
+        save_npz(root / f"episode_{index:06d}.npz",
+                 generate_episode(robot, 1, index, EpisodeConfig(n_frames=n_frames, height=H, width=W)))
+    return root
+
+
+def test_clips_per_camera_and_window(episodes: Path, tmp_path: Path) -> None:
+    summary = prepare_clips(episodes, tmp_path, PrepareConfig(frames=F, height=H, width=W, signal="logged"),
+                            load_robot)
+    assert [c["clip"] for c in summary["clips"]] == [f"episode_000000_{cam}_{s:05d}" for s in (0, F)
+                                                      for cam in ("fixed", "moving")]
+    assert summary["skipped"] == [{"episode": "episode_000001", "frames": F - 2, "reason": f"shorter than --frames {F}"}]
+    assert json.loads((tmp_path / "summary.json").read_text()) == summary
+    ep = np.load(episodes / "episode_000000.npz")
+    fixed, moving = (load_clip(tmp_path / f"episode_000000_{cam}_{F:05d}.npz") for cam in ("fixed", "moving"))
+    for clip in (fixed, moving):
+        assert all(clip[k].shape == (F, H, W, 3) for k in ("video", "static_rgb", "robot_rgb", "eef_depth",
+                                                             "scene_depth"))
+        assert str(clip["split"]) in ("train", "heldout") and str(clip["episode"]) == "episode_000000"
+        assert str(clip["text"]) == str(ep["text"])
+    np.testing.assert_array_equal(fixed["video"], ep["fixed.rgb"][F:2 * F])
+    np.testing.assert_array_equal(fixed["static_rgb"], np.repeat(ep["fixed.rgb"][F:F + 1], F, axis=0))
+    np.testing.assert_array_equal(moving["static_rgb"], ep["moving.static_rgb"][F:2 * F])
+    depth = decode_depth(moving["scene_depth"])
+    valid = (ep["moving.scene_depth_m"][F:2 * F] > NEAR_M) & (ep["moving.scene_depth_m"][F:2 * F] < FAR_M)
+    assert valid.mean() > 0.5
+    assert np.abs(depth - ep["moving.scene_depth_m"][F:2 * F])[valid].max() < 0.02
+    robot = load_robot("panda_gripper")
+    np.testing.assert_allclose(fixed["state"], state_vector(robot, ep["q"][F:2 * F]), atol=1e-6)
+    assert (fixed["robot_rgb"].sum(axis=-1) > 0).any() and (fixed["eef_depth"] > 0).any()
+
+
+def test_state_vector_matches_forward_kinematics() -> None:
+    robot = load_robot("panda_gripper")
+    q = np.stack([0.5 * (robot.q_lower + robot.q_upper), robot.q_lower * 0.3])
+    state = state_vector(robot, q)
+    assert state.shape == (2, 6 + len(robot.hand_joints))
+    for qt, st in zip(q, state):
+        T = robot.frame_pose(qt, robot.ee_frame)
+        np.testing.assert_allclose(st[:3], T[:3, 3], atol=1e-6)
+        c, s = np.cos(st[3:6]), np.sin(st[3:6])
+        Rx = np.array([[1, 0, 0], [0, c[0], -s[0]], [0, s[0], c[0]]])
+        Ry = np.array([[c[1], 0, s[1]], [0, 1, 0], [-s[1], 0, c[1]]])
+        Rz = np.array([[c[2], -s[2], 0], [s[2], c[2], 0], [0, 0, 1]])
+        np.testing.assert_allclose(Rz @ Ry @ Rx, T[:3, :3], atol=1e-5)
+
+
+def test_signals_differ_where_targets_run_ahead(episodes: Path, tmp_path: Path) -> None:
+    states = {}
+    for signal in ("nominal", "raw", "logged"):
+        prepare_clips(episodes, tmp_path / signal, PrepareConfig(frames=F, height=H, width=W, signal=signal),
+                      load_robot)
+        states[signal] = load_clip(tmp_path / signal / "episode_000000_fixed_00000.npz")["state"]
+    np.testing.assert_allclose(states["nominal"], states["logged"], atol=1e-3)  # no contact this early
+    assert np.abs(states["raw"] - states["logged"]).max() > 1e-3
+
+
+def test_cli_errors_are_one_line(tmp_path: Path, capsys) -> None:
+    assert main(["prepare", str(tmp_path), "-o", str(tmp_path / "out"), "--size", "8x8"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("h2r prepare: error:") and "no episode .npz" in err and "\n" not in err
