@@ -15,6 +15,7 @@ import numpy as np
 
 from h2r.errors import H2RError
 from h2r.io import atomic_file, load_npz, save_json, save_npz
+from h2r.robots import load_robot
 from h2r.sim.episode import EpisodeConfig, generate_episode
 
 INDEX_FILE = "episodes.json"
@@ -42,8 +43,6 @@ def load_episode(path: str | os.PathLike) -> dict[str, np.ndarray]:
 
 
 def _make_episode(robot_name: str, seed: int, index: int, cfg: EpisodeConfig, out_dir: str) -> dict[str, Any]:
-    from h2r.robots import load_robot
-
     arrays = generate_episode(load_robot(robot_name), seed, index, cfg)
     out = Path(out_dir)
     save_npz(out / f"{episode_name(index)}.npz", arrays)
@@ -61,6 +60,7 @@ def generate_dataset(out_dir: str | os.PathLike, n_episodes: int, robot_name: st
     """
     if n_episodes < 1:
         raise H2RError(f"--episodes must be at least 1 (got {n_episodes})")
+    load_robot(robot_name)  # fail fast on an unknown robot, before any worker starts
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [(robot_name, seed, i, cfg, str(out)) for i in range(n_episodes)]

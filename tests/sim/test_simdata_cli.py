@@ -1,0 +1,34 @@
+"""``h2r simdata``: files on disk, the index, and episodes independent of the worker count."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from h2r.cli import main
+from h2r.robots import load_robot
+from h2r.sim.dataset import load_episode
+from h2r.sim.episode import EpisodeConfig, generate_episode
+
+
+@pytest.mark.slow  # two spawned workers: about a minute on a loaded 2-core box
+def test_simdata_writes_episodes_in_parallel(tmp_path: Path) -> None:
+    out = tmp_path / "sim"
+    args = ["simdata", "-o", str(out), "--episodes", "2", "--size", "24x32", "--frames", "6", "--seed", "7"]
+    assert main([*args, "--workers", "2"]) == 0
+    index = json.loads((out / "episodes.json").read_text())
+    assert [e["name"] for e in index["episodes"]] == ["episode_000000", "episode_000001"]
+    assert all((out / f"episode_00000{i}.mp4").stat().st_size > 0 for i in range(2))
+    on_disk = load_episode(out / "episode_000001.npz")
+    in_process = generate_episode(load_robot("panda_gripper"), 7, 1, EpisodeConfig(n_frames=6, height=24, width=32))
+    for key, value in in_process.items():
+        np.testing.assert_array_equal(on_disk[key], np.asarray(value), err_msg=key)
+
+
+def test_simdata_bad_robot_is_one_line(tmp_path: Path, capsys) -> None:
+    assert main(["simdata", "-o", str(tmp_path), "--episodes", "1", "--robot", "no_such_robot"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("h2r simdata: error:") and "\n" not in err
