@@ -159,7 +159,7 @@ def _keyframe_track(frames: np.ndarray, key_frames, key_values) -> np.ndarray:
     return key_values[segment] * (1 - weight) + key_values[segment + 1] * weight
 
 
-GRASP_ROTATION = Rotation.from_matrix(np.column_stack([  # palm faces +x, fingers toward the camera
+GRASP_ROTATION = Rotation.from_matrix(np.column_stack([  # palm faces +x (the can), fingers -y, thumb up
     [1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])) * Rotation.from_euler("z", -0.25)
 # can axis in the grasping hand's frame: behind the palm surface, under the middle phalanges
 CAN_IN_GRASP = np.array([0.016 + CAN_RADIUS + 0.006, 0.012, 0.062])
