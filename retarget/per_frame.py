@@ -71,17 +71,23 @@ class PerFrameSolver:
                     break
         return q
 
-    def _solve_first(self, q_init: np.ndarray, p: np.ndarray, tolerance: float) -> np.ndarray:
+    def total_cost(self, q: np.ndarray, targets: HandTargets) -> float:
+        """Sum over frames of the tracking cost ``|r|²`` of ``q (T, nq)``."""
+        params = self.objective.params(targets)
+        return float(sum(self._cost(q[t], params[:, t])[0] for t in range(len(q))))
+
+    def _solve_first(self, q_init: np.ndarray, p: np.ndarray, tolerance: float, num_starts: int) -> np.ndarray:
         """The best of several starts for a frame with no previous solution."""
         spec = self.objective.spec
         rng = np.random.default_rng(0)
-        starts = [q_init, *rng.uniform(spec.q_lower, spec.q_upper, (FIRST_FRAME_STARTS - 1, spec.nq))]
+        starts = [q_init, *rng.uniform(spec.q_lower, spec.q_upper, (num_starts - 1, spec.nq))]
         solutions = [self.solve_frame(q0, p, spec.q_lower, spec.q_upper, FIRST_FRAME_ITERATIONS, tolerance)
                      for q0 in starts]
         return min(solutions, key=lambda q: self._cost(q, p)[0])
 
     def solve(self, targets: HandTargets, fps: float, velocity_limits: bool, q_init: np.ndarray,
-              previous_weight: float, iterations: int, tolerance: float) -> np.ndarray:
+              previous_weight: float, iterations: int, tolerance: float,
+              first_frame_starts: int = FIRST_FRAME_STARTS) -> np.ndarray:
         """``q (T, nq)`` solved frame by frame; ``q_init (nq,)`` seeds the first visible frame."""
         spec = self.objective.spec
         T = targets.num_frames
@@ -92,7 +98,7 @@ class PerFrameSolver:
             return q_out
         step_max = spec.v_max / fps if velocity_limits else np.full(spec.nq, np.inf)
         first = visible[0]
-        q = self._solve_first(q_init, params[:, first], tolerance)
+        q = self._solve_first(q_init, params[:, first], tolerance, first_frame_starts)
         q_out[:first + 1] = q
         sqrt_previous = np.sqrt(previous_weight)
         for t in range(first + 1, T):

@@ -53,6 +53,23 @@ def _level_frame(up: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(up, x), up], axis=1)
 
 
+def candidate_base_poses(T_cam_palm: np.ndarray, valid: np.ndarray, workspace: Workspace,
+                         up_cam: np.ndarray = UP_CAM, num_yaws: int = 8) -> np.ndarray:
+    """``(num_yaws, 4, 4)`` base poses: the rest-aligned yaw first, then yaws turned by 2π k / num_yaws."""
+    T_aligned = auto_base_pose(T_cam_palm, valid, workspace, up_cam)
+    candidates = [T_aligned]
+    for k in range(1, num_yaws):
+        c, s = np.cos(2 * np.pi * k / num_yaws), np.sin(2 * np.pi * k / num_yaws)
+        R = T_aligned[:3, :3] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        wrists = T_cam_palm[valid, :3, 3] @ R
+        offset = workspace.T_base_ee_rest[:3, 3] - wrists.mean(axis=0)
+        offset += _pull_within_reach(wrists + offset, workspace)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, -R @ offset
+        candidates.append(T)
+    return np.array(candidates)
+
+
 def auto_base_pose(T_cam_palm: np.ndarray, valid: np.ndarray, workspace: Workspace,
                    up_cam: np.ndarray = UP_CAM) -> np.ndarray:
     """``T_cam_base (4, 4)`` for palm poses ``(T, 4, 4)`` (camera frame); only ``valid`` frames count."""
@@ -66,10 +83,23 @@ def auto_base_pose(T_cam_palm: np.ndarray, valid: np.ndarray, workspace: Workspa
     yaw = np.arctan2(M[0, 1] - M[1, 0], M[0, 0] + M[1, 1])
     c, s = np.cos(yaw), np.sin(yaw)
     R_cam_base = A @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    wrists = T_cam_palm[valid, :3, 3] @ R_cam_base  # base axes, origin still unknown
+    offset = workspace.T_base_ee_rest[:3, 3] - wrists.mean(axis=0)  # mean wrist at the rest pose
+    offset += _pull_within_reach(wrists + offset, workspace)
     T = np.eye(4)
     T[:3, :3] = R_cam_base
-    T[:3, 3] = T_cam_palm[valid, :3, 3].mean(axis=0) - R_cam_base @ workspace.T_base_ee_rest[:3, 3]
+    T[:3, 3] = -R_cam_base @ offset
     return T
+
+
+def _pull_within_reach(wrist_base: np.ndarray, workspace: Workspace, fraction: float = 0.8) -> np.ndarray:
+    """The smallest shift toward the shoulder that brings every wrist within ``fraction`` of the reach."""
+    centre = wrist_base.mean(axis=0) - workspace.shoulder
+    direction = centre / max(np.linalg.norm(centre), 1e-9)
+    shifts = np.linspace(0.0, np.linalg.norm(centre), 41)
+    worst = [np.linalg.norm(wrist_base - s * direction - workspace.shoulder, axis=1).max() for s in shifts]
+    inside = np.flatnonzero(np.array(worst) <= fraction * workspace.reach_m)
+    return -direction * shifts[inside[0] if len(inside) else int(np.argmin(worst))]
 
 
 def unreachable_frames(wrist_base: np.ndarray, valid: np.ndarray, workspace: Workspace,

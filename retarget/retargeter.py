@@ -9,17 +9,19 @@ import numpy as np
 import pinocchio as pin
 
 from retarget.errors import RetargetError
-from retarget.hand_frame import mirror_keypoints, palm_poses
+from retarget.hand_frame import PALM_KEYPOINTS, mirror_keypoints, palm_poses
 from retarget.kinematics import CasadiKinematics
 from retarget.objective import FrameObjective
 from retarget.per_frame import PerFrameSolver
-from retarget.placement import UP_CAM, Workspace, arm_workspace, auto_base_pose, unreachable_frames
+from retarget.placement import UP_CAM, Workspace, arm_workspace, candidate_base_poses, unreachable_frames
 from retarget.report import Reporter
 from retarget.spec import SIDES, RetargetConfig, RetargetSpec
 from retarget.targets import hand_targets
 from retarget.trajectory import TrajectorySolver
 
 MODES = ("trajectory", "per-frame")
+PLACEMENT_FRAMES = 9  # frames of a clip tried with each candidate base pose
+PLACEMENT_ITERATIONS = 30
 MAX_KEYPOINT_M = 5.0  # keypoints farther than this from the camera are almost surely millimetres
 
 
@@ -92,10 +94,11 @@ class Retargeter:
         used = list(self.spec.fingertip_keypoints) + list(self.spec.intermediate_keypoints)
         valid &= np.isfinite(keypoints[:, used]).all(axis=(1, 2))
         if not valid.any():
-            raise RetargetError("no frame shows the wrist and the index, middle and little MCP keypoints")
+            needed = sorted({*PALM_KEYPOINTS, *used})
+            raise RetargetError(f"no frame shows every keypoint this robot needs ({', '.join(map(str, needed))})")
         if (~valid).any():
             warnings.append(f"{int((~valid).sum())} of {len(valid)} frames have no hand; bridged by smoothness")
-        T_cam_base = self._base_pose(T_cam_palm, valid, T_cam_base, up_cam)
+        T_cam_base = self._base_pose(keypoints, T_cam_palm, valid, T_cam_base, up_cam)
         scale = self.config.hand_scale or self.spec.hand_scale
         targets = hand_targets(keypoints, T_cam_palm, valid, T_cam_base, self.spec, self.config, scale)
         unreachable = (unreachable_frames(targets.wrist_base, valid, self.workspace) if self.spec.has_arm
@@ -112,8 +115,25 @@ class Retargeter:
         report = self.reporter.report(q, targets, fps, mode, time.perf_counter() - start, warnings, unreachable)
         return RetargetResult(q=q, T_cam_base=T_cam_base, report=report)
 
-    def _base_pose(self, T_cam_palm: np.ndarray, valid: np.ndarray, T_cam_base: np.ndarray | None,
-                   up_cam: np.ndarray) -> np.ndarray:
+    def _best_base_pose(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray,
+                        up_cam: np.ndarray) -> np.ndarray:
+        """The candidate base pose whose quick per-frame fit of a few frames (no velocity limits) is best."""
+        frames = np.flatnonzero(valid)[np.linspace(0, valid.sum() - 1, min(PLACEMENT_FRAMES, valid.sum())).astype(int)]
+        sub_valid = np.ones(len(frames), dtype=bool)
+        scale = self.config.hand_scale or self.spec.hand_scale
+        best, best_cost = None, np.inf
+        for T_cam_base in candidate_base_poses(T_cam_palm, valid, self.workspace, up_cam):
+            targets = hand_targets(keypoints[frames], T_cam_palm[frames], sub_valid, T_cam_base, self.spec,
+                                   self.config, scale)
+            q = self.per_frame.solve(targets, 1.0, False, self.spec.q_rest, self.config.previous,
+                                     PLACEMENT_ITERATIONS, self.config.tolerance, first_frame_starts=1)
+            cost = self.per_frame.total_cost(q, targets)
+            if cost < best_cost:
+                best, best_cost = T_cam_base, cost
+        return best
+
+    def _base_pose(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray,
+                   T_cam_base: np.ndarray | None, up_cam: np.ndarray) -> np.ndarray:
         if T_cam_base is not None:
             T_cam_base = np.asarray(T_cam_base, dtype=float)
             if T_cam_base.shape != (4, 4) or not np.allclose(T_cam_base[:3, :3] @ T_cam_base[:3, :3].T,
@@ -121,7 +141,7 @@ class Retargeter:
                 raise RetargetError("T_cam_base must be a 4x4 rigid transform (orthonormal rotation)")
             return T_cam_base
         if self.spec.has_arm:
-            return auto_base_pose(T_cam_palm, valid, self.workspace, up_cam)
+            return self._best_base_pose(keypoints, T_cam_palm, valid, up_cam)
         R_ee, p_ee = (np.array(x) for x in self.kin.frame_pose(self.spec.ee_frame)(self.spec.q_rest))
         T_base_ee = np.eye(4)
         T_base_ee[:3, :3], T_base_ee[:3, 3] = R_ee, p_ee.ravel()
