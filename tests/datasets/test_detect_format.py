@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from test_dexycb import _write_sequence as write_dexycb
 from test_ho3d import _write_sequence as write_ho3d
-from test_video import FakeDetector, _true_keypoints, _write_video
+from test_video_loader import FakeDetector, _true_keypoints, _write_video
 
 from h2r.datasets.detect import detect_format, load_hand_data
 from h2r.errors import H2RError
