@@ -21,19 +21,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--report", help="report .json (default: beside the output, TRAJ.report.json)")
     p.add_argument("--mode", choices=MODES, default="trajectory",
                    help="trajectory: whole-clip optimisation (default); per-frame: fast, warm-started frame by frame")
-    p.add_argument("--base-pose", type=float, nargs="+", metavar="V",
-                   help="robot base in the camera frame: x y z roll pitch yaw (m, rad) or 16 numbers of a 4x4 "
-                        "(row-major); default: placed automatically so the wrist path is reachable")
+    p.add_argument("--base-pose", metavar="V,V,...",
+                   help="robot base in the camera frame, comma-separated: x,y,z,roll,pitch,yaw (m, rad) or the 16 "
+                        "numbers of a 4x4 (row-major); default: placed automatically so the wrist path is reachable "
+                        "(write --base-pose=-0.1,... when the first number is negative)")
     p.add_argument("--preview", help="also write a .png (a strip of frames) or .mp4 preview of the fit")
     p.set_defaults(func=run)
 
 
-def base_pose(values: list[float] | None) -> np.ndarray | None:
-    """A 4x4 pose from 6 (xyz + rpy) or 16 numbers; None stays None."""
+def base_pose(text: str | None) -> np.ndarray | None:
+    """A 4x4 pose from 6 (xyz + rpy) or 16 comma-separated numbers; None stays None."""
     from retarget.placement import pose_from_xyz_rpy
 
-    if values is None:
+    if text is None:
         return None
+    try:
+        values = [float(v) for v in text.replace(",", " ").split()]
+    except ValueError:
+        raise H2RError(f"--base-pose {text!r}: not a list of numbers") from None
     if len(values) == 6:
         return pose_from_xyz_rpy(np.array(values))
     if len(values) == 16:
