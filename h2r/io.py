@@ -22,6 +22,9 @@ def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise H2RError(f"{path}: no such file")
+    with open(path, "rb") as file:
+        if file.read(4) != b"PK\x03\x04":
+            raise H2RError(f"{path}: not an .npz file (expected a zip archive of .npy arrays, as np.savez writes)")
     try:
         with np.load(path, allow_pickle=False) as data:
             return {key: data[key] for key in data.files}

@@ -1,0 +1,84 @@
+"""``h2r convert``: hand data in, robot video (and every intermediate) out."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from h2r.cli._common import parse_size, print_json, progress_bar
+from h2r.cli.retarget import MODES, base_pose
+from h2r.formats.hand_clip import SIDES
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "convert", help="convert a human hand clip into a robot manipulation video",
+        description="Load INPUT (a hand clip .npz, a DexYCB camera folder, an HO-3D sequence folder or a video), "
+                    "retarget the hand to the robot, render the robot and the hand-free scene, and generate the "
+                    "robot video with the world model. Writes robot_video.mp4, composite.mp4, preview.mp4, "
+                    "streams/, trajectory.npz and report.json into OUT_DIR.")
+    p.add_argument("input", help="hand clip .npz, DexYCB camera folder, HO-3D sequence folder or video file")
+    p.add_argument("--robot", default="panda_inspire", help="robot name (see `h2r robots`) or robot .yaml file")
+    p.add_argument("-o", "--output", help="output directory (default: out/<input name>)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output directory")
+    p.add_argument("--mode", choices=MODES, default="trajectory", help="retargeting solver (default trajectory)")
+    p.add_argument("--base-pose", metavar="V,V,...", help="robot base in the camera frame: x,y,z,roll,pitch,yaw "
+                                                          "or 16 numbers of a 4x4 (default: automatic)")
+    p.add_argument("--nominalize", action="store_true",
+                   help="replay the retargeted joints through the robot-only MuJoCo controller before rendering")
+    p.add_argument("--size", type=parse_size, help="stream size HxW (default: the input's image size)")
+    p.add_argument("--no-generate", action="store_true", help="stop after the streams (no world model)")
+    p.add_argument("--model", help="world-model checkpoint (default: the one shipped in checkpoints/default)")
+    p.add_argument("--steps", type=int, help="sampling steps (default: the model's)")
+    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    p.add_argument("--depth", help="videos only: folder of 16-bit depth PNGs (millimetres), one per frame")
+    p.add_argument("--side", choices=SIDES, default="right", help="videos only: which hand (default right)")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary on stdout")
+    p.set_defaults(func=run)
+
+
+class _StageBars:
+    """Progress bars per pipeline stage (silent when stderr is not a terminal)."""
+
+    def __init__(self) -> None:
+        self.bar = None
+
+    def __call__(self, stage: str, n: int | None) -> None:
+        if n is not None and n < 0:
+            self.bar.update(-n)
+            return
+        self.close()
+        self.bar = progress_bar(n, stage, unit="frame" if n else "it")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run(args: argparse.Namespace) -> int:
+    from h2r.pipeline import ConvertConfig, convert
+
+    T_cam_base = base_pose(args.base_pose)
+    cfg = ConvertConfig(robot=args.robot, mode=args.mode, nominalize=args.nominalize, size=args.size,
+                        T_cam_base=None if T_cam_base is None else tuple(map(tuple, T_cam_base.tolist())),
+                        generate=not args.no_generate, model=args.model, steps=args.steps, seed=args.seed)
+    out = Path(args.output or Path("out") / Path(args.input.rstrip("/")).stem)
+    bars = _StageBars()
+    try:
+        report = convert(args.input, out, cfg, overwrite=args.overwrite, progress=bars,
+                         depth_dir=args.depth, side=args.side)
+    finally:
+        bars.close()
+    if args.json:
+        print_json({"output": str(out), **report})
+        return 0
+    r = report["retarget"]
+    print(f"{args.input}: {report['input_format']}, {report['frames']} frames at {report['fps']:g} fps -> {out}/")
+    print(f"  robot {report['robot']}: wrist error {r['wrist_pos_err_mm']['mean']:.1f} mm, fingertip error "
+          f"{r['fingertip_err_mm']['mean']:.1f} mm (mean)")
+    print(f"  outputs: {', '.join(report['outputs'])}")
+    print("  timings: " + ", ".join(f"{k} {v:.1f} s" for k, v in report["timings_s"].items()))
+    for warning in report["warnings"]:
+        print(f"warning: {warning}", file=sys.stderr)
+    return 0

@@ -1,0 +1,216 @@
+"""The human-to-robot pipeline: hand data → retarget → (nominalize) → render → world model → outputs.
+
+Each stage is a function of its own, usable from a notebook:
+
+>>> fmt, clip = load_input("examples/hand_clip.npz")
+>>> trajectory, report = retarget_stage(clip, ConvertConfig())
+>>> bundle = render_stage(trajectory, clip)
+>>> video, info = generate_stage(bundle, trajectory, clip, default_model_path())
+
+``convert`` runs them all and writes ``OUT_DIR`` atomically (a temporary sibling directory renamed
+into place), so a failure in a late stage leaves no partial output behind.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from h2r import __version__
+from h2r.errors import H2RError
+from h2r.formats.hand_clip import HandClip
+from h2r.formats.streams import StreamsBundle, save_streams
+from h2r.formats.trajectory import Trajectory, save_trajectory
+from h2r.formats.video import even_size, write_mp4
+from h2r.io import atomic_dir, save_json
+from h2r.render_bundle import render_bundle
+from h2r.robots import DEFAULT_ROBOT, load_robot
+from render import Camera
+
+DEFAULT_MODEL_DIR = Path(__file__).resolve().parents[1] / "checkpoints" / "default"
+PREVIEW_PANEL_HEIGHT = 240  # [px] height of each panel of preview.mp4
+
+#: A progress sink: ``progress(stage, total)`` opens a stage (total units or None), then
+#: ``progress(stage, -n)`` advances it by n units. The CLI turns this into progress bars.
+Progress = Callable[[str, int | None], None]
+
+
+@dataclass(frozen=True)
+class ConvertConfig:
+    """Options of one conversion."""
+
+    robot: str = DEFAULT_ROBOT
+    """Registered robot name or a robot YAML file."""
+    mode: str = "trajectory"
+    """Retargeting solver: ``trajectory`` (whole clip) or ``per-frame``."""
+    T_cam_base: tuple[tuple[float, ...], ...] | None = None
+    """Robot base pose in the camera frame (4x4); None places the robot automatically."""
+    nominalize: bool = False
+    """Replay the retargeted joints through the robot-only MuJoCo controller before rendering."""
+    size: tuple[int, int] | None = None
+    """Stream size (H, W); default the clip's image size."""
+    generate: bool = True
+    """Run the world model; False stops after the streams."""
+    model: str | None = None
+    """World-model checkpoint; None uses the shipped default (``checkpoints/default``)."""
+    steps: int | None = None
+    """Sampling steps (None: the model's default)."""
+    seed: int = 0
+
+
+def _noop(stage: str, n: int | None) -> None:
+    return None
+
+
+def default_model_path() -> Path | None:
+    """The world-model checkpoint shipped with the repository, or None when there is none."""
+    return DEFAULT_MODEL_DIR if (DEFAULT_MODEL_DIR / "config.json").is_file() else None
+
+
+def load_input(path: str | os.PathLike, **loader_options: Any) -> tuple[str, HandClip]:
+    """Detect the hand-data format at ``path`` (npz clip, DexYCB, HO-3D, video) and load it as a clip."""
+    from h2r.datasets.detect import load_hand_data
+
+    fmt, clip = load_hand_data(path, **loader_options)
+    if not np.isfinite(clip.keypoints).all(axis=(1, 2)).any():
+        raise H2RError(f"{path}: the hand is not visible in any frame; nothing to convert")
+    return fmt, clip
+
+
+def retarget_stage(clip: HandClip, cfg: ConvertConfig) -> tuple[Trajectory, dict[str, Any]]:
+    """Hand keypoints → the robot's joint trajectory and the retargeting report."""
+    from h2r.retargeting import retarget_clip
+
+    T_cam_base = None if cfg.T_cam_base is None else np.asarray(cfg.T_cam_base, dtype=np.float64)
+    trajectory, result = retarget_clip(clip, cfg.robot, mode=cfg.mode, T_cam_base=T_cam_base)
+    return trajectory, result.report
+
+
+def nominalize_stage(trajectory: Trajectory) -> tuple[Trajectory, dict[str, Any]]:
+    """Replay the joint targets through the robot-only controller: a physically trackable trajectory."""
+    from h2r.sim.nominal import nominal_trajectory
+
+    robot = load_robot(trajectory.robot)
+    q = nominal_trajectory(robot, trajectory.q, trajectory.fps, trajectory.q[0])
+    deviation = np.abs(q - trajectory.q)
+    report = {"max_deviation_rad": float(deviation.max()), "mean_deviation_rad": float(deviation.mean())}
+    return dataclasses.replace(trajectory, q=q), report
+
+
+def render_stage(trajectory: Trajectory, clip: HandClip, size: tuple[int, int] | None = None,
+                 on_frames: Callable[[int], None] | None = None) -> StreamsBundle:
+    """Robot streams along the trajectory plus the clip's hand-free static context."""
+    return render_bundle(trajectory, clip, size, on_frames=on_frames)
+
+
+def generate_stage(bundle: StreamsBundle, trajectory: Trajectory, clip: HandClip, model_path: str | os.PathLike,
+                   steps: int | None = None, seed: int = 0) -> tuple[np.ndarray, dict[str, Any]]:
+    """The world model's robot video (T, H, W, 3) at the bundle's size, and what was run.
+
+    The model samples at its own training resolution from conditions built exactly as for training
+    (``h2r.conditioning``); the result is resized to the bundle's size for viewing.
+    """
+    from h2r.conditioning import model_conditions
+    from worldmodel.checkpoint import load_checkpoint
+    from worldmodel.sample import default_steps, generate
+
+    model = load_checkpoint(model_path)
+    height, width = model.config.height, model.config.width
+    robot = load_robot(trajectory.robot)
+    camera = Camera(np.asarray(bundle.meta["K"]), *bundle.robot_rgb.shape[1:3])
+    T_world_cam = clip.T_world_cam if bundle.meta.get("camera") == "moving" else None
+    conditions, state = model_conditions(robot, trajectory.q, trajectory.T_cam_base, camera, bundle.static_rgb,
+                                         bundle.scene_depth if clip.depth is not None else None, height, width,
+                                         T_world_cam)
+    video = generate(model, conditions, state=state if model.layout.uses_state else None, steps=steps, seed=seed)
+    H, W = bundle.robot_rgb.shape[1:3]
+    resized = np.stack([cv2.resize(f, (W, H), interpolation=cv2.INTER_CUBIC) for f in video])
+    info = {"model": str(model_path), "layout": model.layout.name, "native_size": [height, width],
+            "steps": steps or default_steps(model), "seed": seed, "train_step": getattr(model, "step", None)}
+    return resized, info
+
+
+def composite_video(bundle: StreamsBundle) -> np.ndarray:
+    """The rendered robot pasted over the hand-free scene (T, H, W, 3): the model-free view."""
+    robot = bundle.robot_seg >= 0
+    return np.where(robot[..., None], bundle.robot_rgb, bundle.static_rgb).astype(np.uint8)
+
+
+def preview_frames(panels: list[np.ndarray]) -> np.ndarray:
+    """Side-by-side frames of equally long videos, each scaled to a common even height."""
+    H, W = panels[0].shape[1:3]
+    h, w = even_size(PREVIEW_PANEL_HEIGHT, PREVIEW_PANEL_HEIGHT * W / H)
+    resized = [np.stack([cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA) for f in p]) for p in panels]
+    return np.concatenate(resized, axis=2)
+
+
+def _display_size(frames: np.ndarray) -> np.ndarray:
+    H, W = frames.shape[1:3]
+    h, w = even_size(H, W)
+    if (h, w) == (H, W):
+        return frames
+    return np.stack([cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA) for f in frames])
+
+
+def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: ConvertConfig = ConvertConfig(),
+            overwrite: bool = False, progress: Progress = _noop, **loader_options: Any) -> dict[str, Any]:
+    """Run the whole pipeline on one input and write every output into ``out_dir``; returns the report."""
+    timings: dict[str, float] = {}
+    warnings: list[str] = []
+
+    def timed(stage: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        start = time.perf_counter()
+        result = fn(*args, **kwargs)
+        timings[stage] = round(time.perf_counter() - start, 3)
+        return result
+
+    model_path = None
+    if cfg.generate:
+        model_path = cfg.model or default_model_path()
+        if model_path is None:
+            warnings.append("no world-model checkpoint ships with this checkout and --model was not given: "
+                            "stopped after the streams (robot_video.mp4 not written)")
+    with atomic_dir(out_dir, overwrite=overwrite) as tmp:
+        progress("load", None)
+        fmt, clip = timed("load", load_input, input_path, **loader_options)
+        progress("retarget", None)
+        trajectory, retarget_report = timed("retarget", retarget_stage, clip, cfg)
+        warnings += retarget_report.get("warnings", [])
+        nominal_report = None
+        if cfg.nominalize:
+            progress("nominalize", None)
+            trajectory, nominal_report = timed("nominalize", nominalize_stage, trajectory)
+        save_trajectory(tmp / "trajectory.npz", trajectory)
+        progress("render", clip.num_frames)
+        bundle = timed("render", render_stage, trajectory, clip, cfg.size, lambda n: progress("render", -n))
+        save_streams(tmp / "streams", bundle, overwrite=True)
+        composite = composite_video(bundle)
+        write_mp4(tmp / "composite.mp4", _display_size(composite), trajectory.fps)
+        panels = [clip.rgb if clip.rgb is not None else bundle.static_rgb, bundle.robot_rgb, composite]
+        generation = None
+        if model_path is not None:
+            progress("generate", None)
+            video, generation = timed("generate", generate_stage, bundle, trajectory, clip, model_path, cfg.steps,
+                                      cfg.seed)
+            write_mp4(tmp / "robot_video.mp4", _display_size(video), trajectory.fps)
+            panels.append(video)
+        write_mp4(tmp / "preview.mp4", preview_frames(panels), trajectory.fps)
+        report = {
+            "h2r_version": __version__, "input": str(input_path), "input_format": fmt, "robot": trajectory.robot,
+            "frames": clip.num_frames, "fps": clip.fps, "image_size": list(bundle.robot_rgb.shape[1:3]),
+            "retarget": retarget_report, "nominalize": nominal_report,
+            "render": {"robot_pixels_mean": float((bundle.robot_seg >= 0).mean()),
+                       "eef_pixels_mean": float((bundle.eef_depth > 0).mean())},
+            "generate": generation, "timings_s": timings, "warnings": warnings,
+            "outputs": sorted(p.name for p in tmp.iterdir()) + (["report.json"]),
+        }
+        save_json(tmp / "report.json", report)
+    return report
