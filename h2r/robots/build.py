@@ -98,12 +98,19 @@ def build_robot(entry: RobotEntry) -> Robot:
         name=entry.name, arm=entry.arm, hand=entry.hand, side=entry.side,
         model=model, full_model=full_model,
         joint_names=joint_names, arm_joints=arm_joints, hand_joints=hand_joints, mimic=mimic,
-        q_lower=model.lowerPositionLimit.copy(), q_upper=model.upperPositionLimit.copy(),
-        v_max=model.velocityLimit.copy(), ee_frame=PALM_FRAME,
+        q_lower=_read_only(model.lowerPositionLimit), q_upper=_read_only(model.upperPositionLimit),
+        v_max=_read_only(model.velocityLimit), ee_frame=PALM_FRAME,
         fingertip_frames=tuple(tips), fingertip_keypoints=tuple(k for _, k in entry.fingertips),
         intermediate_frames=tuple(f for f, _ in entry.intermediates),
         intermediate_keypoints=tuple(k for _, k in entry.intermediates),
         eef_links=tuple(hand_links), hand_scale=hand_scale, urdf_xml=urdf_xml)
+
+
+def _read_only(values: np.ndarray) -> np.ndarray:
+    """A read-only copy: robots are cached and shared, so their arrays must not change."""
+    array = np.array(values, dtype=np.float64)
+    array.setflags(write=False)
+    return array
 
 
 def _child_link(model: pin.Model, joint_name: str) -> str:

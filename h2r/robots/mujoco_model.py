@@ -15,6 +15,8 @@ stable at the time step for the light finger links.
 
 from __future__ import annotations
 
+import functools
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -32,6 +34,7 @@ TIMESTEP = 0.002  # s
 STIFFNESS_ERROR = 0.05  # rad or m of error at which a position actuator exerts its full effort
 MIN_MASS = 1e-4  # kg, for bodies whose URDF gives none
 VISUAL_GROUP, COLLISION_GROUP = 1, 3
+COLLISION_RGBA = (0.5, 0.5, 0.5, 0.3)
 
 
 def _quat(R: np.ndarray) -> np.ndarray:
@@ -50,25 +53,41 @@ def _set_inertia(body: mujoco.MjsBody, inertia: pin.Inertia) -> None:
     body.fullinertia = [inertia_com[i, j] for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))]
 
 
-def _add_geoms(spec: mujoco.MjSpec, bodies: list, geometry: pin.GeometryModel, visual: bool) -> None:
+@dataclass(frozen=True)
+class _MeshGeom:
+    name: str
+    joint: int  # Pinocchio parent joint = MuJoCo body index
+    file: str  # cached STL
+    placement: pin.SE3  # T_joint_geom
+    rgba: tuple[float, float, float, float]
+
+
+@functools.cache
+def _mesh_geoms(robot: Robot, visual: bool) -> tuple[_MeshGeom, ...]:
+    """The robot's visual or collision meshes written to the cache once per robot and kind."""
+    if visual:
+        geometry = robot.visual_model
+    else:
+        try:
+            geometry = pin.buildGeomFromUrdfString(robot.model, robot.urdf_xml, pin.GeometryType.COLLISION)
+        except (RuntimeError, ValueError) as exc:
+            raise H2RError(f"robot {robot.name}: cannot load its collision geometry ({exc})") from None
+    out = []
     for obj in geometry.geometryObjects:
         mesh = geometry_mesh(obj)
-        name = f"{'visual' if visual else 'collision'}:{obj.name}"
-        spec.add_mesh(name=name, file=str(cached_mesh_file(mesh)))
-        geom = bodies[obj.parentJoint].add_geom(
-            name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name,
-            pos=obj.placement.translation, quat=_quat(obj.placement.rotation))
-        if visual:
-            geom.rgba, geom.group, geom.contype, geom.conaffinity = mean_rgba(mesh), VISUAL_GROUP, 0, 0
-        else:
-            geom.rgba, geom.group, geom.contype, geom.conaffinity = (0.5, 0.5, 0.5, 0.3), COLLISION_GROUP, 2, 1
+        rgba = tuple(mean_rgba(mesh)) if visual else COLLISION_RGBA
+        out.append(_MeshGeom(f"{'visual' if visual else 'collision'}:{obj.name}", int(obj.parentJoint),
+                             str(cached_mesh_file(mesh)), obj.placement.copy(), rgba))
+    return tuple(out)
 
 
-def _collision_model(robot: Robot) -> pin.GeometryModel:
-    try:
-        return pin.buildGeomFromUrdfString(robot.model, robot.urdf_xml, pin.GeometryType.COLLISION)
-    except (RuntimeError, ValueError) as exc:
-        raise H2RError(f"robot {robot.name}: cannot load collision geometry ({exc})") from None
+def _add_geoms(spec: mujoco.MjSpec, bodies: list, robot: Robot, visual: bool) -> None:
+    for item in _mesh_geoms(robot, visual):
+        spec.add_mesh(name=item.name, file=item.file)
+        geom = bodies[item.joint].add_geom(name=item.name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=item.name,
+                                           pos=item.placement.translation, quat=_quat(item.placement.rotation),
+                                           rgba=item.rgba)
+        geom.group, geom.contype, geom.conaffinity = (VISUAL_GROUP, 0, 0) if visual else (COLLISION_GROUP, 2, 1)
 
 
 def build_mujoco_spec(robot: Robot, collisions: bool = True) -> mujoco.MjSpec:
@@ -114,7 +133,7 @@ def build_mujoco_spec(robot: Robot, collisions: bool = True) -> mujoco.MjSpec:
         if frame.type == pin.BODY and frame.name not in moving_links:
             bodies[frame.parentJoint].add_site(name=frame.name, pos=frame.placement.translation,
                                                quat=_quat(frame.placement.rotation), size=[0.004, 0, 0])
-    _add_geoms(spec, bodies, robot.visual_model, visual=True)
+    _add_geoms(spec, bodies, robot, visual=True)
     if collisions:
-        _add_geoms(spec, bodies, _collision_model(robot), visual=False)
+        _add_geoms(spec, bodies, robot, visual=False)
     return spec
