@@ -26,7 +26,11 @@ def cache_dir(*parts: str) -> Path:
     """A folder under the h2r cache (created)."""
     base = os.environ.get("H2R_CACHE_DIR") or Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "h2r"
     folder = Path(base).joinpath(*parts)
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise H2RError(f"cannot create the cache folder {folder} ({exc.strerror}); "
+                       "set H2R_CACHE_DIR to a writable folder") from None
     return folder
 
 

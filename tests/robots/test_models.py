@@ -5,8 +5,10 @@ from __future__ import annotations
 import time
 import xml.etree.ElementTree as ET
 
+import coal
 import numpy as np
 import pinocchio as pin
+from scipy.spatial import cKDTree
 
 from h2r.robots import load_robot, robot_names
 from h2r.robots.batch_fk import BatchFK
@@ -99,3 +101,17 @@ def test_link_poses_of_a_clip_take_a_few_milliseconds():
         robot.link_poses(q)
     per_clip = (time.perf_counter() - start) / 5
     assert per_clip < 0.05, f"{per_clip * 1e3:.1f} ms for 81 frames"  # ~1.5 ms unloaded; generous for shared CPUs
+
+
+def test_visual_meshes_match_the_independent_coal_loader(robot):
+    """trimesh (our loader: DAE units and node transforms, URDF scale) vs coal/assimp (Pinocchio's)."""
+    checked = 0
+    for obj, geometry in zip(robot.visual_model.geometryObjects, robot.visual_geometries()):
+        if not isinstance(obj.geometry, coal.BVHModelOBBRSS):
+            continue
+        coal_vertices = np.array(obj.geometry.vertices())
+        ours = geometry.mesh.vertices
+        assert cKDTree(ours).query(coal_vertices)[0].max() < 1e-6, obj.name
+        assert cKDTree(coal_vertices).query(ours)[0].max() < 1e-6, obj.name
+        checked += 1
+    assert checked > 0
