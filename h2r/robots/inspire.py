@@ -112,12 +112,12 @@ def _palm_mesh() -> trimesh.Trimesh:
 
 def _finger_meshes(distal_length: float) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
     proximal = trimesh.util.concatenate([
-        _knuckle(0.0085, 0.017, JOINT_RGBA),
-        _segment([0, 0, 0.004], [0, 0, PROXIMAL_LENGTH - 0.004], 0.0078, SHELL_RGBA)])
+        _knuckle(0.0092, 0.018, JOINT_RGBA),
+        _segment([0, 0, 0.004], [0, 0, PROXIMAL_LENGTH - 0.004], 0.0088, SHELL_RGBA)])
     distal = trimesh.util.concatenate([
-        _knuckle(0.0078, 0.0155, JOINT_RGBA),
-        _segment([0, 0, 0.004], [0, 0, distal_length - 0.007], 0.0072, SHELL_RGBA),
-        _pad([0.0035, 0, distal_length - 0.016], [0.0045, 0.0062, 0.011], PAD_RGBA)])
+        _knuckle(0.0086, 0.017, JOINT_RGBA),
+        _segment([0, 0, 0.004], [0, 0, distal_length - 0.008], 0.0080, SHELL_RGBA),
+        _pad([0.0042, 0, distal_length - 0.017], [0.0048, 0.0068, 0.012], PAD_RGBA)])
     return proximal, distal
 
 
