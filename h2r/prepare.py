@@ -104,10 +104,11 @@ def episode_clips(robot: Any, ep: dict[str, np.ndarray], name: str, cfg: Prepare
             if f"{cam}.scene_depth_m" in ep:
                 depth = _resize(_window(ep[f"{cam}.scene_depth_m"], start, F), cfg.height, cfg.width, nearest=True)
                 scene_depth = encode_depth(depth)
-            clips.append(dict(name=f"{name}_{cam}_{start:05d}", video=video,
-                              static_rgb=_resize(static, cfg.height, cfg.width), robot_rgb=streams.rgb,
-                              eef_depth=encode_depth(streams.eef_depth_m), scene_depth=scene_depth, state=state,
-                              text=str(ep.get("text", "")), split=split_of(name, cfg.heldout_fraction), episode=name))
+            clips.append({"name": f"{name}_{cam}_{start:05d}", "video": video,
+                          "static_rgb": _resize(static, cfg.height, cfg.width), "robot_rgb": streams.rgb,
+                          "eef_depth": encode_depth(streams.eef_depth_m), "scene_depth": scene_depth, "state": state,
+                          "text": str(ep.get("text", "")), "split": split_of(name, cfg.heldout_fraction),
+                          "episode": name})
     return clips
 
 

@@ -125,9 +125,9 @@ class LeRobotDataset:
         cols = {c: table[c].to_numpy(zero_copy_only=False) for c in table.column_names}
         keep = cols["episode_index"] == index
         vk = f"videos/{self.keys.video}"
-        video = self.root / self.info["video_path"].format(video_key=self.keys.video, chunk_index=meta[f"{vk}/chunk_index"],
-                                                           file_index=meta[f"{vk}/file_index"])
-        return {c: v[keep] for c, v in cols.items()}, video, int(round(meta[f"{vk}/from_timestamp"] * self.fps))
+        video = self.root / self.info["video_path"].format(
+            video_key=self.keys.video, chunk_index=meta[f"{vk}/chunk_index"], file_index=meta[f"{vk}/file_index"])
+        return {c: v[keep] for c, v in cols.items()}, video, round(meta[f"{vk}/from_timestamp"] * self.fps)
 
     def _column(self, cols: dict[str, np.ndarray], key: str, index: int) -> np.ndarray:
         if key not in cols:

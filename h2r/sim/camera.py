@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from render.camera import look_at
+
 CV_FROM_MJ = np.diag([1.0, -1.0, -1.0])
 
 
@@ -43,21 +45,8 @@ class CameraPath:
         for i, az in enumerate(azimuths):
             direction = np.array([math.cos(az) * math.cos(self.elevation),
                                   math.sin(az) * math.cos(self.elevation), math.sin(self.elevation)])
-            out[i] = look_at(target + self.distance_m * direction, target)
+            out[i] = look_at(target + self.distance_m * direction, target, np.array([0.0, 0.0, 1.0]))
         return out
-
-
-def look_at(eye_m: np.ndarray, target_m: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
-    """``T_world_cam`` (4, 4) of an OpenCV camera at ``eye_m`` looking at ``target_m`` with no roll."""
-    z = target_m - eye_m
-    z = z / np.linalg.norm(z)
-    x = np.cross(z, up)
-    x = x / np.linalg.norm(x)
-    y = np.cross(z, x)
-    T = np.eye(4)
-    T[:3, :3] = np.stack([x, y, z], axis=1)
-    T[:3, 3] = eye_m
-    return T
 
 
 def intrinsics(fovy: float, height: int, width: int) -> np.ndarray:

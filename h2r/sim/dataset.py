@@ -47,12 +47,12 @@ def _make_episode(robot_name: str, seed: int, index: int, cfg: EpisodeConfig, ou
     out = Path(out_dir)
     save_npz(out / f"{episode_name(index)}.npz", arrays)
     save_preview(out / f"{episode_name(index)}.mp4", arrays)
-    return {"name": episode_name(index), "task": str(arrays["task"]), "frames": int(len(arrays["actions"])),
+    return {"name": episode_name(index), "task": str(arrays["task"]), "frames": len(arrays["actions"]),
             "contact_frames": int(np.sum(arrays["contact"])), "text": str(arrays["text"])}
 
 
 def generate_dataset(out_dir: str | os.PathLike, n_episodes: int, robot_name: str, seed: int = 0,
-                     cfg: EpisodeConfig = EpisodeConfig(), workers: int = 1,
+                     cfg: EpisodeConfig | None = None, workers: int = 1,
                      on_episode: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
     """Write episodes ``0..n_episodes-1`` and an index (``episodes.json``) to ``out_dir``.
 
@@ -60,6 +60,7 @@ def generate_dataset(out_dir: str | os.PathLike, n_episodes: int, robot_name: st
     """
     if n_episodes < 1:
         raise H2RError(f"--episodes must be at least 1 (got {n_episodes})")
+    cfg = cfg or EpisodeConfig()
     load_robot(robot_name)  # fail fast on an unknown robot, before any worker starts
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -19,8 +19,15 @@ import numpy as np
 
 from h2r.sim.binding import RobotBinding, substeps
 from h2r.sim.camera import CameraPath, intrinsics, mujoco_pos_quat
-from h2r.sim.scene import (ROBOT_PREFIX, SCENE_PREFIX, SceneConfig, SceneLayout, build_world, robot_geom_ids,
-                           sample_layout)
+from h2r.sim.scene import (
+    ROBOT_PREFIX,
+    SCENE_PREFIX,
+    SceneConfig,
+    SceneLayout,
+    build_world,
+    robot_geom_ids,
+    sample_layout,
+)
 from h2r.sim.tasks import TASKS, TaskScripter, script_task
 
 SETTLE_S = 0.25
@@ -149,8 +156,9 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
     return out
 
 
-def generate_episode(robot: Any, seed: int, index: int, cfg: EpisodeConfig = EpisodeConfig()) -> dict[str, Any]:
+def generate_episode(robot: Any, seed: int, index: int, cfg: EpisodeConfig | None = None) -> dict[str, Any]:
     """Episode ``index`` of the dataset with master ``seed``: same arguments, bit-identical arrays."""
+    cfg = cfg or EpisodeConfig()
     rng = np.random.default_rng([seed, index])
     layout = sample_layout(rng, cfg.scene)
     task = script_task(cfg.tasks[int(rng.integers(len(cfg.tasks)))], layout, rng)

@@ -21,8 +21,8 @@ class GripIK:
     """Inverse kinematics of the grasp point: the midpoint of the fingertip frames, carried by ``ee_frame``."""
 
     def __init__(self, model: pin.Model, ee_frame: str, fingertip_frames: tuple[str, ...], arm_dof: int,
-                 cfg: IKConfig = IKConfig()):
-        self.model, self.data, self.cfg, self.arm_dof = model, model.createData(), cfg, arm_dof
+                 cfg: IKConfig | None = None):
+        self.model, self.data, self.cfg, self.arm_dof = model, model.createData(), cfg or IKConfig(), arm_dof
         self.ee_id = model.getFrameId(ee_frame)
         self.tip_ids = [model.getFrameId(f) for f in fingertip_frames]
 

@@ -34,7 +34,7 @@ def nominal_trajectory(robot: Any, actions: np.ndarray, fps: float, q_start: np.
     ``timestep_s`` defaults to the simulator's own (the largest step <= 2 ms that divides a frame).
     """
     dt = timestep_s or substeps(fps)[1]
-    n_sub = int(round(1.0 / (fps * dt)))
+    n_sub = round(1.0 / (fps * dt))
     model = robot_only_model(robot, dt)
     data = mujoco.MjData(model)
     robot_io = RobotBinding(model, robot, ROBOT_PREFIX)

@@ -107,8 +107,9 @@ def _sample_positions(rng: np.random.Generator, cfg: SceneConfig, n: int) -> lis
     return positions
 
 
-def sample_layout(rng: np.random.Generator, cfg: SceneConfig = SceneConfig()) -> SceneLayout:
+def sample_layout(rng: np.random.Generator, cfg: SceneConfig | None = None) -> SceneLayout:
     """Draw a scene: objects, lights and one fixed plus one slowly moving camera."""
+    cfg = cfg or SceneConfig()
     n = int(rng.integers(cfg.n_objects[0], cfg.n_objects[1] + 1))
     objects = tuple(_sample_object(rng, cfg, i, xy) for i, xy in enumerate(_sample_positions(rng, cfg, n)))
     lights = tuple(Light(pos_m=(_uniform(rng, (-0.5, 1.5)), _uniform(rng, (-1.0, 1.0)), _uniform(rng, (1.5, 2.5))),

@@ -12,8 +12,8 @@ import pytest
 pa = pytest.importorskip("pyarrow")
 pq = pytest.importorskip("pyarrow.parquet")
 
-from h2r.datasets.lerobot import LeRobotDataset, LeRobotKeys  # noqa: E402
-from h2r.errors import H2RError  # noqa: E402
+from h2r.datasets.lerobot import LeRobotDataset, LeRobotKeys
+from h2r.errors import H2RError
 
 FPS, H, W, D = 15, 32, 48, 8
 LENGTHS = (6, 9)

@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-import os
+import numpy as np
+import pytest
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from h2r.robot_streams import render_robot_streams  # noqa: E402
-from h2r.robots import load_robot  # noqa: E402
-from h2r.sim.episode import EpisodeConfig, generate_episode  # noqa: E402
-from render import Camera  # noqa: E402
+from h2r.robot_streams import render_robot_streams
+from h2r.robots import load_robot
+from h2r.sim.episode import EpisodeConfig, generate_episode
+from render import Camera
 
 
 def _iou(a: np.ndarray, b: np.ndarray) -> float:

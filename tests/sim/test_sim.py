@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import os
+import numpy as np
+import pytest
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from h2r.robots import load_robot  # noqa: E402
-from h2r.sim.episode import EpisodeConfig, generate_episode  # noqa: E402
-from h2r.sim.nominal import nominal_trajectory, raw_trajectory  # noqa: E402
+from h2r.robots import load_robot
+from h2r.sim.episode import EpisodeConfig, generate_episode
+from h2r.sim.nominal import nominal_trajectory, raw_trajectory
 
 ROBOT = "panda_gripper"
 
