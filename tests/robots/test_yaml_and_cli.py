@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import json
-import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,18 +16,8 @@ from h2r.robots import load_robot, robot_names
 from h2r.robots.erd import robots_dir
 from tests.robots.conftest import random_q
 
-PANDA_ALLEGRO_YAML = f"""
-name: my_panda_allegro
-arm: {{urdf: package://example-robot-data/robots/panda_description/urdf/panda.urdf, flange: panda_link8}}
-hand:
-  urdf: package://example-robot-data/robots/allegro_hand_description/urdf/allegro_right_hand.urdf
-  root: palm_link
-  side: right
-mount: {{xyz: [0, 0, 0.095], rpy: [0, 0, {-math.pi / 4!r}]}}
-palm: {{xyz: [0, 0, -0.095]}}
-fingertips: {{thumb: link_15.0_tip, index: link_3.0_tip, middle: link_7.0_tip, ring: link_11.0_tip}}
-intermediates: {{index_pip: link_2.0}}
-"""
+EXAMPLES = Path(__file__).parents[2] / "examples" / "robots"
+PANDA_ALLEGRO_YAML = (EXAMPLES / "custom_panda_allegro.yaml").read_text()
 
 
 def write(tmp_path, text: str, name: str = "robot.yaml"):
@@ -51,10 +41,17 @@ def assert_one_line_error(code: int, err: str, *needles: str) -> None:
         assert needle in lines[0]
 
 
-def test_yaml_robot_equals_the_registered_one(tmp_path):
-    mine, registered = load_robot(str(write(tmp_path, PANDA_ALLEGRO_YAML))), load_robot("panda_allegro")
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.yaml")), ids=lambda p: p.name)
+def test_every_example_robot_file_loads(path):
+    robot = load_robot(str(path))
+    assert robot.nq > 0 and robot.fingertip_frames
+
+
+def test_yaml_robot_equals_the_registered_one():
+    mine, registered = load_robot(str(EXAMPLES / "custom_panda_allegro.yaml")), load_robot("panda_allegro")
     assert mine.joint_names == registered.joint_names and mine.side == "right"
-    assert mine.hand_scale == pytest.approx(1.2, abs=0.1)  # from its geometry: 0.23 m reach / 0.189 m
+    assert mine.intermediate_frames == registered.intermediate_frames
+    assert mine.hand_scale == registered.hand_scale
     for q in random_q(registered, 10, seed=11):
         for frame in (registered.ee_frame, *registered.fingertip_frames):
             np.testing.assert_allclose(mine.frame_pose(q, frame), registered.frame_pose(q, frame), atol=1e-12)
@@ -71,9 +68,10 @@ def test_yaml_relative_urdf_paths_resolve_against_the_yaml_file(tmp_path):
 @pytest.mark.parametrize("edit, needle", [
     (("fingertips: {", "fingertips: {pinkie: link_3.0_tip, "), "unknown fingertips ['pinkie']"),
     (("mount: {xyz: [0, 0, 0.095]", "mount: {xyz: [0, 0]"), "mount.xyz must be a list of 3 numbers"),
+    (("hand_scale: 1.6", "hand_scale: -1"), "hand_scale must be positive"),
     (("flange: panda_link8", "flange: panda_link9"), "no link 'panda_link9'"),
     (("side: right", "side: up"), "side 'up'"),
-    (("name: my_panda_allegro", "nmae: x"), "unknown keys ['nmae']"),
+    (("name: custom_panda_allegro", "nmae: x"), "unknown keys ['nmae']"),
     (("link_3.0_tip,", "link_99_tip,"), "no frame 'link_99_tip'"),
 ])
 def test_bad_yaml_gives_a_one_line_error(tmp_path, capsys, edit, needle):
@@ -100,7 +98,7 @@ def test_cli_table_and_details(capsys, tmp_path):
     code, out, _ = run_cli(capsys, "panda_inspire")
     assert code == 0 and "index_intermediate_joint = 1.06399 * index_proximal_joint + -0.04545" in out
     code, out, _ = run_cli(capsys, str(write(tmp_path, PANDA_ALLEGRO_YAML)), "--json")
-    assert code == 0 and json.loads(out)["name"] == "my_panda_allegro"
+    assert code == 0 and json.loads(out)["name"] == "custom_panda_allegro"
 
 
 def test_cli_unknown_robot_lists_the_valid_names(capsys):
