@@ -36,6 +36,7 @@ from h2r.robots import DEFAULT_ROBOT, load_robot
 from render import Camera
 
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parents[1] / "checkpoints" / "default"
+COMPOSITE_DEPTH_TOLERANCE_M = 0.01
 PREVIEW_PANEL_HEIGHT = 240  # [px] height of each panel of preview.mp4
 
 #: A progress sink: ``progress(stage, total)`` opens a stage (total units or None), then
@@ -139,9 +140,15 @@ def generate_stage(bundle: StreamsBundle, trajectory: Trajectory, clip: HandClip
 
 
 def composite_video(bundle: StreamsBundle) -> np.ndarray:
-    """The rendered robot pasted over the hand-free scene (T, H, W, 3): the model-free view."""
-    robot = bundle.robot_seg >= 0
-    return np.where(robot[..., None], bundle.robot_rgb, bundle.static_rgb).astype(np.uint8)
+    """The rendered robot over the hand-free scene (T, H, W, 3): the model-free view.
+
+    Where the scene depth is known, scene surfaces nearer than the robot (by more than
+    ``COMPOSITE_DEPTH_TOLERANCE_M``) hide it.
+    """
+    scene = bundle.scene_depth
+    in_front = (scene <= 0) | (bundle.robot_depth <= scene + COMPOSITE_DEPTH_TOLERANCE_M)
+    visible = (bundle.robot_seg >= 0) & in_front
+    return np.where(visible[..., None], bundle.robot_rgb, bundle.static_rgb).astype(np.uint8)
 
 
 def preview_frames(panels: list[np.ndarray]) -> np.ndarray:
