@@ -1,7 +1,8 @@
 """LeRobotDataset folders (v3.0 and v2.1): actions, joint states and one camera's video per episode.
 
 Keys are user-given (``LeRobotKeys``); the camera calibration (intrinsics ``K`` and ``T_cam_base``) comes
-from a JSON file, since LeRobot stores none (DROID's port has extrinsics only). Facts: reference/datasets.md.
+from a JSON file, since LeRobot stores none (DROID's port has extrinsics only). ``episode_arrays`` turns an
+episode into the robot-episode contract that ``h2r prepare`` reads. Facts: reference/datasets.md.
 """
 
 from __future__ import annotations
@@ -167,3 +168,18 @@ class LeRobotDataset:
                               q=self._column(cols, self.keys.state, index),
                               rgb=self._read_video(video, start, n, index), fps=self.fps,
                               text=str(tasks[0]), K=self.K, T_cam_base=self.T_cam_base)
+
+
+def episode_arrays(ep: LeRobotEpisode, robot: Any, camera: str = "main") -> dict[str, Any]:
+    """The robot-episode contract arrays of a LeRobot episode: one fixed camera, the base as world frame."""
+    if ep.actions.shape[1] != robot.nq or ep.q.shape[1] != robot.nq:
+        raise H2RError(f"episode {ep.index}: actions/state have {ep.actions.shape[1]}/{ep.q.shape[1]} columns but "
+                       f"robot {robot.name} has {robot.nq} joints ({', '.join(robot.joint_names)}); pick columns "
+                       "with --columns START:STOP")
+    n = len(ep.actions)
+    T_world_cam = np.repeat(np.linalg.inv(ep.T_cam_base)[None], n, axis=0)
+    return {"actions": ep.actions, "q": ep.q, "fps": ep.fps, "robot": robot.name,
+            "joint_names": np.array(robot.joint_names), "text": ep.text, "task": ep.text,
+            "cameras": np.array([camera]), "T_world_base": np.eye(4), f"{camera}.rgb": ep.rgb,
+            f"{camera}.K": ep.K, f"{camera}.T_world_cam": T_world_cam,
+            f"{camera}.T_cam_base": np.repeat(ep.T_cam_base[None], n, axis=0), f"{camera}.moving": False}

@@ -150,3 +150,29 @@ def test_bad_calibration(tmp_path: Path) -> None:
     path.write_text(json.dumps({"K": [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}))
     with pytest.raises(H2RError, match="'T_cam_base' or 'T_base_cam'"):
         LeRobotDataset(write_v30(tmp_path / "ds"), KEYS, path)
+
+
+def test_import_then_prepare(tmp_path: Path, calibration: Path) -> None:
+    from h2r.cli import main
+    from worldmodel.data import load_clip
+
+    root = write_v30(tmp_path / "ds")
+    args = ["import-lerobot", str(root), "-o", str(tmp_path / "episodes"), "--calibration", str(calibration),
+            "--video-key", VIDEO, "--robot", "panda_gripper"]
+    assert main(args) == 0
+    assert main(["prepare", str(tmp_path / "episodes"), "-o", str(tmp_path / "clips"), "--frames", "4",
+                 "--size", f"{H}x{W}", "--signal", "logged"]) == 0
+    clip = load_clip(tmp_path / "clips" / "episode_000001_main_00004.npz")
+    assert clip["video"].shape == (4, H, W, 3) and "scene_depth" not in clip
+    np.testing.assert_array_equal(clip["static_rgb"], np.repeat(clip["video"][:1], 4, axis=0))
+    assert str(clip["text"]) == "task 1"
+
+
+def test_import_wrong_width_is_one_line(tmp_path: Path, calibration: Path, capsys) -> None:
+    from h2r.cli import main
+
+    args = ["import-lerobot", str(write_v30(tmp_path / "ds")), "-o", str(tmp_path / "e"), "--calibration",
+            str(calibration), "--video-key", VIDEO, "--columns", "0:7"]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "has 8 joints" in err and "\n" not in err
