@@ -17,8 +17,9 @@ from h2r.robots import Robot
 from h2r.robots.meshes import cache_dir, digest
 from render import Camera, MeshPart, Rasterizer, RobotStreams, part_from_trimesh, simplify
 
-SIMPLIFY_TOLERANCE_M = 1e-3
-_CACHE_VERSION = 1
+SIMPLIFY_TOLERANCE_M = 2e-3  # arm links, p99 surface deviation: 0.7% of robot pixels change at 1.5 m, 480x832
+EEF_SIMPLIFY_TOLERANCE_M = 0.5e-3  # the hand or gripper, where contact happens (and meshes are small)
+_CACHE_VERSION = 2
 
 
 def _load_cached(path) -> tuple[MeshPart, ...]:
@@ -28,19 +29,22 @@ def _load_cached(path) -> tuple[MeshPart, ...]:
 
 
 def robot_parts(robot: Robot, tolerance_m: float = SIMPLIFY_TOLERANCE_M) -> tuple[MeshPart, ...]:
-    """The robot's visual geometries as simplified ``MeshPart``s, in ``Robot.link_poses`` order."""
+    """The robot's visual geometries as simplified ``MeshPart``s, in ``Robot.link_poses`` order
+    (arm links within ``tolerance_m``, end-effector links within ``EEF_SIMPLIFY_TOLERANCE_M``)."""
     return _robot_parts(robot, tolerance_m)
 
 
 @functools.lru_cache(maxsize=16)
 def _robot_parts(robot: Robot, tolerance_m: float) -> tuple[MeshPart, ...]:
-    path = cache_dir("render-meshes") / f"{robot.name}-{digest(robot.urdf_xml, tolerance_m, _CACHE_VERSION)}.npz"
+    key = digest(robot.urdf_xml, tolerance_m, EEF_SIMPLIFY_TOLERANCE_M, _CACHE_VERSION)
+    path = cache_dir("render-meshes") / f"{robot.name}-{key}.npz"
     if path.is_file():
         try:
             return _load_cached(path)
         except (H2RError, KeyError, ValueError):
             path.unlink(missing_ok=True)  # a stale or damaged cache entry: rebuild it
-    parts = tuple(simplify(part_from_trimesh(g.mesh, g.link, g.is_eef, g.placement), tolerance_m)
+    parts = tuple(simplify(part_from_trimesh(g.mesh, g.link, g.is_eef, g.placement),
+                           min(tolerance_m, EEF_SIMPLIFY_TOLERANCE_M) if g.is_eef else tolerance_m)
                   for g in robot.visual_geometries())
     arrays = {"names": np.array([p.name for p in parts]), "is_eef": np.array([p.is_eef for p in parts])}
     for i, p in enumerate(parts):

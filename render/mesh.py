@@ -77,13 +77,17 @@ def part_from_trimesh(mesh: trimesh.Trimesh, name: str, is_eef: bool = False,
                       T_frame_mesh: np.ndarray | None = None) -> MeshPart:
     """A ``MeshPart`` from a trimesh (vertex, face, texture or material colours), optionally re-posed.
 
-    Face colours become vertex colours by splitting vertices, so faces keep their exact colour.
+    Face colours become vertex colours by splitting vertices only where colours meet, so faces keep
+    their exact colour.
     """
     visual = mesh.visual
     if visual.kind == "face":
-        vertices = mesh.vertices[mesh.faces].reshape(-1, 3)
-        faces = np.arange(len(vertices)).reshape(-1, 3)
-        rgb = np.repeat(np.asarray(visual.face_colors)[:, :3], 3, axis=0)
+        corners = mesh.vertices[mesh.faces].reshape(-1, 3)
+        corner_rgb = np.repeat(np.asarray(visual.face_colors)[:, :3], 3, axis=0)
+        keys = np.hstack([np.round(corners, 7), corner_rgb])
+        _, first, corner_vertex = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+        vertices, rgb = corners[first], corner_rgb[first]
+        faces = corner_vertex.reshape(-1, 3)
     else:
         vertices, faces = mesh.vertices, mesh.faces
         colours = visual.to_color().vertex_colors if visual.kind is not None else None

@@ -110,9 +110,12 @@ class Rasterizer:
         height: Image height in pixels.
         width: Image width in pixels.
         ambient: Share of the colour that is unlit (1.0 renders raw vertex colours, e.g. for scans).
+        cull_closed: Back-face cull the parts that are (nearly) closed surfaces (``outward_faces``), which
+            halves their triangle work; turn it off for open surfaces such as scans.
     """
 
-    def __init__(self, parts: Sequence[MeshPart], height: int, width: int, ambient: float = 0.35) -> None:
+    def __init__(self, parts: Sequence[MeshPart], height: int, width: int, ambient: float = 0.35,
+                 cull_closed: bool = True) -> None:
         if not parts:
             raise RenderError("nothing to render: pass at least one mesh part")
         if not 0.0 <= ambient <= 1.0:
@@ -122,7 +125,11 @@ class Rasterizer:
         ctx = self._ctx
         self._program = ctx.program(vertex_shader=_VERTEX_SHADER, fragment_shader=_FRAGMENT_SHADER)
         self._program["ambient"].value = float(ambient)
-        self._vao = self._upload_parts(parts)
+        self._vao = self._upload_parts(parts, cull_closed)
+        bounds = [(p.vertices.min(0), p.vertices.max(0)) if len(p.vertices) else (np.zeros(3), np.zeros(3))
+                  for p in parts]
+        self._corners = np.array([[[(lo, hi)[(k >> axis) & 1][axis] for axis in range(3)] for k in range(8)]
+                                  for lo, hi in bounds])  # (P, 8, 3) corners of each part's bounding box
         self._poses = ctx.texture((3, self.num_parts), 4, dtype="f4")
         self._poses.filter = (0x2600, 0x2600)  # GL_NEAREST
         eef = np.array([[int(p.is_eef) for p in parts]], dtype=np.int32)
@@ -135,14 +142,14 @@ class Rasterizer:
         self._fbo = ctx.framebuffer(color_attachments=self._targets,
                                     depth_attachment=ctx.depth_renderbuffer(size))
 
-    def _upload_parts(self, parts: Sequence[MeshPart]):
+    def _upload_parts(self, parts: Sequence[MeshPart], cull_closed: bool):
         offsets = np.cumsum([0] + [len(p.vertices) for p in parts])
         vertices = np.concatenate([p.vertices for p in parts])
         normals = np.concatenate([_vertex_normals(p) for p in parts])
         rgb = np.concatenate([p.vertex_rgb for p in parts]).astype(np.float32) / 255.0
         part_id = np.concatenate([np.full(len(p.vertices), i, np.int32) for i, p in enumerate(parts)])
         # Closed parts first (drawn with back-face culling, about half the triangle work), then open ones.
-        closed_faces = [outward_faces(p) for p in parts]
+        closed_faces = [outward_faces(p) if cull_closed else None for p in parts]
         closed = [f + offsets[i] for i, f in enumerate(closed_faces) if f is not None]
         open_ = [p.faces + offsets[i] for i, p in enumerate(parts) if closed_faces[i] is None]
         faces = np.concatenate(closed + open_).astype(np.int32)
@@ -168,8 +175,12 @@ class Rasterizer:
             raise RenderError(f"camera is {camera.height}x{camera.width} but the rasteriser was built for "
                               f"{self.height}x{self.width} (HxW); build it with the camera's size")
         T, H, W = len(T_cam_part), self.height, self.width
-        out = RobotStreams(np.empty((T, H, W, 3), np.uint8), np.empty((T, H, W), np.float32),
-                           np.empty((T, H, W), np.float32), np.empty((T, H, W), np.int16))
+        # Zero-filled (lazily mapped) outputs: only each frame's screen box of the robot is read back.
+        out = RobotStreams(np.zeros((T, H, W, 3), np.uint8), np.zeros((T, H, W), np.float32),
+                           np.zeros((T, H, W), np.float32), np.full((T, H, W), -1, np.int16))
+        boxes = self._screen_boxes(T_cam_part, camera, near_m)
+        scratch = [np.empty(H * W * 3, np.uint8), np.empty(H * W, np.float32), np.empty(H * W, np.float32),
+                   np.empty(H * W, np.int16)]
         ctx, fbo = self._ctx, self._fbo
         with ctx:  # several rasterisers may live side by side; make ours current
             self._program["projection"].write(camera.gl_projection(near_m, far_m).T.astype("f4").tobytes())
@@ -179,16 +190,38 @@ class Rasterizer:
             ctx.front_face = "cw"  # image rows run top-down in the framebuffer, which mirrors the winding
             self._poses.use(0)
             self._eef.use(1)
-            for t in range(T):
+            for t, (u0, v0, u1, v1) in enumerate(boxes):
+                if u1 <= u0 or v1 <= v0:
+                    continue  # nothing in view
+                box = (u0, v0, u1 - u0, v1 - v0)
                 self._poses.write(rows[t].tobytes())
-                fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+                fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0, viewport=box)
                 self._draw()
-                fbo.read_into(out.rgb[t], components=3, attachment=0, alignment=1)
-                fbo.read_into(out.depth_m[t], components=1, attachment=1, dtype="f4", alignment=1)
-                fbo.read_into(out.eef_depth_m[t], components=1, attachment=2, dtype="f4", alignment=1)
-                fbo.read_into(out.seg[t], components=1, attachment=3, dtype="i2", alignment=1)
-                out.seg[t] -= 1
+                for i, target in enumerate((out.rgb, out.depth_m, out.eef_depth_m, out.seg)):
+                    region = target[t, v0:v1, u0:u1]
+                    buffer = scratch[i][: region.size]
+                    fbo.read_into(buffer, viewport=box, components=3 if i == 0 else 1, attachment=i,
+                                  dtype=("f1", "f4", "f4", "i2")[i], alignment=1)
+                    region[...] = buffer.reshape(region.shape)
+                out.seg[t, v0:v1, u0:u1] -= 1
         return out
+
+    def _screen_boxes(self, T_cam_part: np.ndarray, camera: Camera, near_m: float) -> np.ndarray:
+        """Per frame, a pixel box ``(u0, v0, u1, v1)`` (exclusive ends) holding everything in view."""
+        corners = (np.einsum("tpij,pkj->tpki", T_cam_part[:, :, :3, :3], self._corners)
+                   + T_cam_part[:, :, None, :3, 3])  # (T, P, 8, 3) bounding-box corners, camera frame
+        z = corners[..., 2]
+        front = np.all(z > near_m, axis=2)  # (T, P): the whole part before the near plane
+        straddles = ~front & np.any(z > near_m, axis=2)
+        uv = camera.project(np.where(front[..., None, None], corners, 1.0))  # (T, P, 8, 2)
+        lo = np.where(front[..., None], uv.min(axis=2), np.inf).min(axis=1)  # (T, 2)
+        hi = np.where(front[..., None], uv.max(axis=2), -np.inf).max(axis=1)
+        size = np.array([camera.width, camera.height])
+        start = np.clip(np.floor(np.nan_to_num(lo, posinf=1e9)) - 1, 0, size)
+        stop = np.clip(np.floor(np.nan_to_num(hi, neginf=-1e9)) + 2, 0, size)  # pixel centres up to hi
+        boxes = np.hstack([start, stop]).astype(np.int64)
+        boxes[straddles.any(axis=1)] = [0, 0, camera.width, camera.height]
+        return boxes
 
     def _draw(self) -> None:
         ctx, closed = self._ctx, self._num_closed_indices

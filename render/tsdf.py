@@ -97,7 +97,7 @@ def render_scene(scene: MeshPart, T_world_cam: np.ndarray, camera: Camera,
     T_world_cam = np.asarray(T_world_cam, dtype=np.float64)
     if T_world_cam.ndim != 3 or T_world_cam.shape[1:] != (4, 4):
         raise RenderError(f"T_world_cam must be (T, 4, 4), got {T_world_cam.shape}")
-    rasterizer = Rasterizer([scene], camera.height, camera.width, ambient=1.0)
+    rasterizer = Rasterizer([scene], camera.height, camera.width, ambient=1.0, cull_closed=False)
     try:
         streams = rasterizer.render(np.linalg.inv(T_world_cam)[:, None], camera)
     finally:

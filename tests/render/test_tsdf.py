@@ -49,7 +49,7 @@ def _trajectory(angles: np.ndarray) -> np.ndarray:
 
 
 def _render(parts: list[MeshPart], T_world_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    rasterizer = Rasterizer(parts, H, W, ambient=1.0)
+    rasterizer = Rasterizer(parts, H, W, ambient=1.0, cull_closed=False)
     T_cam_world = np.linalg.inv(T_world_cam)
     streams = rasterizer.render(np.repeat(T_cam_world[:, None], len(parts), 1), CAMERA)
     rasterizer.release()

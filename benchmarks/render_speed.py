@@ -1,0 +1,118 @@
+"""Robot-stream rendering speed: ours (one-pass EGL rasteriser) vs MuJoCo's renderer, side by side.
+
+An 81-frame synthetic trajectory of a robot (default ``panda_inspire``) at 480x832. Ours renders all
+streams (RGB, depth, end-effector depth, segmentation) per frame in one pass; the baseline is
+``mujoco.Renderer`` at default settings with separate RGB, depth and segmentation passes. Runs
+alternate, so both see the same load on a shared machine; best and median of the repeats are
+reported. Writes ``benchmarks/results/render_speed.json``.
+
+    python benchmarks/render_speed.py [--robot panda_inspire] [--frames 81] [--size 480x832] [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from h2r.cli._common import parse_size  # noqa: E402
+from h2r.robot_streams import render_robot_streams, robot_parts  # noqa: E402
+from h2r.robots import load_robot  # noqa: E402
+from render import Camera, look_at  # noqa: E402
+
+RESULTS = Path(__file__).parent / "results" / "render_speed.json"
+
+
+def synthetic_q(robot, frames: int) -> np.ndarray:
+    """A smooth trajectory sweeping every joint within its limits."""
+    t = np.linspace(0.0, 2 * np.pi, frames)[:, None]
+    mid, half = (robot.q_lower + robot.q_upper) / 2, (robot.q_upper - robot.q_lower) / 2
+    return mid + 0.6 * half * np.sin(t + np.arange(robot.nq)[None])
+
+
+class MujocoBaseline:
+    """``mujoco.Renderer`` with a camera at ``T_base_cam``: RGB, depth and segmentation passes per frame."""
+
+    def __init__(self, robot, T_base_cam: np.ndarray, camera: Camera) -> None:
+        spec = robot.mujoco_spec(collisions=False)
+        spec.visual.global_.offwidth, spec.visual.global_.offheight = camera.width, camera.height
+        R_mj = T_base_cam[:3, :3] @ np.diag([1.0, -1.0, -1.0])  # OpenCV (z forward, y down) → MuJoCo (−z, y up)
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, R_mj.reshape(-1))
+        fovy = np.degrees(2 * np.arctan(camera.height / (2 * camera.K[1, 1])))
+        spec.worldbody.add_camera(name="bench", pos=T_base_cam[:3, 3], quat=quat, fovy=fovy)
+        self.robot, self.model = robot, spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.renderer = mujoco.Renderer(self.model, camera.height, camera.width)
+        self.addresses = [self.model.joint(name).qposadr[0] for name in robot.full_joint_names]
+
+    def render(self, q: np.ndarray) -> None:
+        for q_t in self.robot.expand(q):  # every joint, mimic ones included
+            self.data.qpos[self.addresses] = q_t
+            mujoco.mj_kinematics(self.model, self.data)
+            for mode in ("rgb", "depth", "seg"):
+                if mode == "depth":
+                    self.renderer.enable_depth_rendering()
+                elif mode == "seg":
+                    self.renderer.enable_segmentation_rendering()
+                self.renderer.update_scene(self.data, camera="bench")
+                self.renderer.render()
+                self.renderer.disable_depth_rendering()
+                self.renderer.disable_segmentation_rendering()
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default="panda_inspire")
+    parser.add_argument("--frames", type=int, default=81)
+    parser.add_argument("--size", type=parse_size, default=(480, 832), metavar="HxW")
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args()
+    H, W = args.size
+    robot = load_robot(args.robot)
+    camera = Camera(np.array([[0.72 * W, 0, (W - 1) / 2], [0, 0.72 * W, (H - 1) / 2], [0, 0, 1]]), H, W)
+    T_base_cam = look_at(np.array([1.5, 0.6, 0.9]), np.array([0.35, 0.0, 0.4]), np.array([0.0, 0.0, 1.0]))
+    T_cam_base = np.linalg.inv(T_base_cam)
+    q = synthetic_q(robot, args.frames)
+    parts = robot_parts(robot)  # simplified once, cached on disk
+    baseline = MujocoBaseline(robot, T_base_cam, camera)
+    coverage = render_robot_streams(robot, q, T_cam_base, camera).mask.mean()  # warm-up (uploads)
+    baseline.render(q[:2])
+    times: dict[str, list[float]] = {"ours": [], "mujoco": []}
+    for _ in range(args.repeats):
+        for name, fn in (("ours", lambda: render_robot_streams(robot, q, T_cam_base, camera)),
+                         ("mujoco", lambda: baseline.render(q))):
+            start = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - start)
+    baseline.close()
+    fps = {name: {"best": args.frames / min(v), "median": args.frames / statistics.median(v)}
+           for name, v in times.items()}
+    ratio = {k: fps["ours"][k] / fps["mujoco"][k] for k in ("best", "median")}
+    print(f"{args.robot}, {args.frames} frames at {H}x{W}, {args.repeats} alternating repeats, "
+          f"robot covers {100 * coverage:.1f}% of pixels, {sum(p.num_faces for p in parts)} triangles (simplified)")
+    print(f"{'renderer':<34} {'best fps':>9} {'median fps':>11} {'ms/frame (best)':>16}")
+    for name, label in (("ours", "ours: one pass, 4 streams"), ("mujoco", "MuJoCo: rgb + depth + seg passes")):
+        print(f"{label:<34} {fps[name]['best']:>9.1f} {fps[name]['median']:>11.1f} {1000 / fps[name]['best']:>16.1f}")
+    print(f"{'ratio ours / MuJoCo':<34} {ratio['best']:>9.1f}x {ratio['median']:>10.1f}x")
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    RESULTS.write_text(json.dumps({
+        "robot": args.robot, "frames": args.frames, "size": [H, W], "repeats": args.repeats,
+        "cpu_count": os.cpu_count(), "load_average": os.getloadavg(), "triangles": sum(p.num_faces for p in parts),
+        "robot_pixel_fraction": float(coverage), "seconds": times, "fps": fps, "ratio": ratio}, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
