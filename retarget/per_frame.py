@@ -19,9 +19,11 @@ FIRST_FRAME_STARTS = 8  # ... from q_rest and seeded random configurations (an a
 
 def _box_step(H: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Approximately ``argmin ½ dqᵀ H dq + gᵀ dq`` s.t. ``lo <= dq <= hi``, by clamping and re-solving."""
+    dq = np.linalg.solve(H, -g)
+    if np.all((dq >= lo) & (dq <= hi)):
+        return dq
     n = len(g)
     fixed = np.zeros(n, dtype=bool)
-    dq = np.zeros(n)
     for _ in range(n):
         free = ~fixed
         rhs = -g[free] - H[np.ix_(free, fixed)] @ dq[fixed]
@@ -39,14 +41,24 @@ class PerFrameSolver:
 
     def __init__(self, objective: FrameObjective):
         self.objective = objective
-        q = ca.SX.sym("q", objective.spec.nq)
+        nq, nr = objective.spec.nq, objective.num_residuals
+        q = ca.SX.sym("q", nq)
         p = ca.SX.sym("p", objective.num_params)
         r = objective.residual(q, p)
-        self._rj = ca.Function("residual_jacobian", [q, p], [r, ca.jacobian(r, q)])
+        rj = ca.Function("residual_jacobian", [q, p], [ca.densify(r), ca.densify(ca.jacobian(r, q))])
+        # Evaluate through fixed buffers: a plain call spends most of its time converting to and from DM.
+        self._buffer, self._evaluate = rj.buffer()
+        self._q, self._p = np.zeros(nq), np.zeros(objective.num_params)
+        self._r, self._Jt = np.zeros(nr), np.zeros((nq, nr))  # Jt: the column-major (nr, nq) Jacobian
+        for i, array in enumerate((self._q, self._p)):
+            self._buffer.set_arg(i, memoryview(array))
+        for i, array in enumerate((self._r, self._Jt)):
+            self._buffer.set_res(i, memoryview(array))
 
     def _cost(self, q: np.ndarray, p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        r, J = self._rj(q, p)
-        r, J = np.array(r).ravel(), np.array(J)
+        self._q[:], self._p[:] = q, p
+        self._evaluate()
+        r, J = self._r.copy(), self._Jt.T.copy()
         return float(r @ r), r, J
 
     def solve_frame(self, q0: np.ndarray, p: np.ndarray, lower: np.ndarray, upper: np.ndarray,
@@ -80,10 +92,13 @@ class PerFrameSolver:
         """The best of several starts for a frame with no previous solution."""
         spec = self.objective.spec
         rng = np.random.default_rng(0)
-        starts = [q_init, *rng.uniform(spec.q_lower, spec.q_upper, (num_starts - 1, spec.nq))]
         solutions = [self.solve_frame(q0, p, spec.q_lower, spec.q_upper, FIRST_FRAME_ITERATIONS, tolerance)
-                     for q0 in starts]
-        return min(solutions, key=lambda q: self._cost(q, p)[0])
+                     for q0 in [q_init, *rng.uniform(spec.q_lower, spec.q_upper, (num_starts - 1, spec.nq))]]
+        costs = np.array([self._cost(q, p)[0] for q in solutions])
+        # Several arm branches fit the wrist about equally well; take the one nearest the rest posture.
+        good = np.flatnonzero(costs <= costs.min() * (1 + 1e-2) + 1e-6)
+        arm = slice(0, len(spec.arm_joints))
+        return solutions[min(good, key=lambda i: np.linalg.norm((solutions[i] - spec.q_rest)[arm]))]
 
     def solve(self, targets: HandTargets, fps: float, velocity_limits: bool, q_init: np.ndarray,
               previous_weight: float, iterations: int, tolerance: float,
@@ -100,13 +115,18 @@ class PerFrameSolver:
         first = visible[0]
         q = self._solve_first(q_init, params[:, first], tolerance, first_frame_starts)
         q_out[:first + 1] = q
-        sqrt_previous = np.sqrt(previous_weight)
         for t in range(first + 1, T):
             if targets.valid[t]:
-                p = params[:, t].copy()
-                p[-1 - spec.nq:-1], p[-1] = q, sqrt_previous
-                lower = np.maximum(spec.q_lower, q - step_max)
-                upper = np.minimum(spec.q_upper, q + step_max)
-                q = self.solve_frame(q, p, lower, upper, iterations, tolerance)
+                q = self.step(q, params[:, t], step_max, previous_weight, iterations, tolerance)
             q_out[t] = q
         return q_out
+
+    def step(self, q_prev: np.ndarray, params: np.ndarray, step_max: np.ndarray, previous_weight: float,
+             iterations: int, tolerance: float) -> np.ndarray:
+        """One streaming step: the next frame's ``q`` from the previous one, within ``q_prev ± step_max``."""
+        spec = self.objective.spec
+        p = params.copy()
+        p[-1 - spec.nq:-1], p[-1] = q_prev, np.sqrt(previous_weight)
+        lower = np.maximum(spec.q_lower, q_prev - step_max)
+        upper = np.minimum(spec.q_upper, q_prev + step_max)
+        return self.solve_frame(q_prev, p, lower, upper, iterations, tolerance)

@@ -87,8 +87,8 @@ class RetargetConfig:
     pinch: float = 3e4  # per m² of thumb–finger distance error, while pinching
     pinch_start_m: float = 0.04  # human thumb–finger distance where the pinch term starts to act
     pinch_full_m: float = 0.02  # ... and where it has full weight
-    acceleration: float = 1.0  # per (rad/frame²)² of joint acceleration (trajectory mode)
-    rest: float = 1e-3  # per rad² toward q_rest (resolves redundancy)
+    acceleration: float = 30.0  # per (rad/frame²)² of joint acceleration (trajectory mode)
+    rest: float = 3e-2  # per rad² toward q_rest (resolves redundancy, keeps the arm away from its limits)
     previous: float = 1e-1  # per rad² toward the previous frame's q (per-frame mode)
     hand_scale: float | None = None  # overrides RetargetSpec.hand_scale when set
     velocity_limits: bool = True  # enforce |dq| <= v_max / fps between frames as hard constraints

@@ -53,8 +53,11 @@ class TrajectorySolver:
                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
             options = {"expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
                        "ipopt.max_iter": cfg.max_iterations, "ipopt.tol": cfg.tolerance,
-                       "ipopt.acceptable_tol": 1e-6, "ipopt.mu_strategy": "adaptive", "ipopt.bound_relax_factor": 0.0,
-                       "hess_lag": hess_lag}
+                       # Started from the per-frame solution, near the optimum: a small fixed barrier, and stop
+                       # once the objective stalls (the arm's null space is flat and crawls otherwise).
+                       "ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-3, "ipopt.acceptable_tol": 1.0,
+                       "ipopt.acceptable_obj_change_tol": 1e-4, "ipopt.acceptable_iter": 2,
+                       "ipopt.bound_relax_factor": 0.0, "hess_lag": hess_lag}
             self._solvers[T] = ca.nlpsol("retarget_trajectory", "ipopt", nlp, options)
         return self._solvers[T]
 
