@@ -1,9 +1,9 @@
 """One simulated robot episode: scripted task, physics, camera renders and the robot-free scene.
 
 Arrays (the DESIGN.md robot-episode contract; T frames at ``fps``):
-``actions (T, nq)`` joint targets, ``q``/``qvel (T, nq)`` logged joint states at frame times, ``contact (T,)``
-robot touching the scene, ``T_world_object (T, N, 4, 4)``, ``T_world_base (4, 4)``, and per camera ``c``
-(names in ``cameras``): ``c.rgb (T, H, W, 3) uint8``, ``c.robot_mask (T, H, W) bool`` (MuJoCo segmentation
+``actions (T, nq)`` joint targets (``actions[t]`` is held from frame t to t+1), ``q``/``qvel (T, nq)``
+logged joint states at frame times, ``contact (T,)`` the robot touched the scene since the previous frame,
+``T_world_object (T, N, 4, 4)``, ``T_world_base (4, 4)``, and per camera ``c`` (names in ``cameras``): ``c.rgb (T, H, W, 3) uint8``, ``c.robot_mask (T, H, W) bool`` (MuJoCo segmentation
 of the robot geoms), ``c.K (3, 3)``, ``c.T_world_cam (T, 4, 4)`` and ``c.T_cam_base (T, 4, 4)`` (OpenCV),
 ``c.static_rgb (S, H, W, 3)`` and ``c.scene_depth_m (S, H, W)`` rendered without the robot, objects at
 their start poses (S = 1 for a fixed camera, T for a moving one), ``c.moving``.
@@ -128,22 +128,26 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
     for _ in range(round(SETTLE_S / timestep_s)):
         mujoco.mj_step(model, data)
     geoms = robot_geom_ids(model)
+    robot_geoms = set(geoms.tolist())
     cams = _Cameras(model, layout, cfg)
     T, names = len(actions), [c.name for c in layout.cameras]
     rec: dict[str, list] = {k: [] for k in ("q", "qvel", "contact", "T_world_object")}
     rec.update({f"{n}.{k}": [] for n in names for k in ("rgb", "robot_mask")})
+    touched = _robot_contact(data, robot_geoms)
     for t in range(T):
         rec["q"].append(robot_io.q(data))
         rec["qvel"].append(robot_io.qvel(data))
-        rec["contact"].append(_robot_contact(data, set(geoms.tolist())))
+        rec["contact"].append(touched)
         rec["T_world_object"].append(_object_poses(model, data, layout))
         for i, n in enumerate(names):
             rec[f"{n}.rgb"].append(cams.rgb(data, i, t))
             rec[f"{n}.robot_mask"].append(cams.segmentation(data, i, t, geoms))
         if t + 1 < T:
             robot_io.set_targets(model, data, actions[t])
+            touched = False
             for _ in range(n_sub):
                 mujoco.mj_step(model, data)
+                touched = touched or _robot_contact(data, robot_geoms)
     cams.close()
     out: dict[str, Any] = {k: np.asarray(v) for k, v in rec.items()}
     out["sim_timestep_s"] = timestep_s
