@@ -101,10 +101,19 @@ def load_checkpoint(path: str | os.PathLike) -> nn.Module:
     directory = resolve(path)
     meta = read_meta(directory)
     model = build_model(model_config_from_dict(meta["model"]))
-    load_trained_state(model, load_file(str(directory / "model.safetensors")), directory)
+    load_trained_state(model, read_weights(directory / "model.safetensors"), directory)
     model.train_config = train_config_from_dict(meta["train"])
     model.step = int(meta["step"])
     return model.eval()
+
+
+def read_weights(path: Path) -> dict[str, torch.Tensor]:
+    """Tensors of a safetensors file, with a one-line error for anything else."""
+    try:
+        return load_file(str(path))
+    except Exception as exc:  # safetensors raises its own error types for corrupt or foreign files
+        raise WorldModelError(f"{path}: not a readable safetensors file ({type(exc).__name__}); "
+                              "re-save the checkpoint with `h2r train`") from None
 
 
 def load_trained_state(model: nn.Module, state: dict[str, torch.Tensor], source: Path) -> None:

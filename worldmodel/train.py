@@ -125,6 +125,7 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
     train_set = ClipDataset(data_dir, "train", layout)
     heldout = _optional_split(data_dir, "heldout", layout)
     model_cfg = _fit_to_data(run.model, train_set)
+    torch.manual_seed(cfg.seed)
     core = build_model(model_cfg).to(device)
     core.grad_checkpointing = cfg.grad_checkpointing
     trainable = [p for p in core.parameters() if p.requires_grad]

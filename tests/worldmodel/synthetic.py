@@ -19,20 +19,27 @@ def background(height: int, width: int) -> np.ndarray:
 
 
 def push_clip(frames: int, height: int, width: int, row: int, speed: float, size: int = 6,
-              robot_x0: int = 2, object_x0: int | None = None) -> dict[str, np.ndarray]:
-    """The aligned streams of one clip: video, static_rgb, robot_rgb, eef_depth, scene_depth, state."""
+              robot_x0: int = 2, object_row: int | None = None, object_x0: int | None = None
+              ) -> dict[str, np.ndarray]:
+    """The aligned streams of one clip: video, static_rgb, robot_rgb, eef_depth, scene_depth, state.
+
+    The object sits at ``object_row`` (default: the robot's row) and is pushed only when the robot's
+    row band overlaps it.
+    """
+    object_row = row if object_row is None else object_row
     object_x0 = width // 2 if object_x0 is None else object_x0
+    contact = abs(row - object_row) < size
     bg = background(height, width)
     video = np.repeat(bg[None], frames, axis=0)
     robot_rgb = np.zeros_like(video)
     eef_depth = np.zeros_like(video)
     state = np.zeros((frames, 2), np.float32)
     static = bg.copy()
-    static[row:row + size, object_x0:object_x0 + size] = OBJECT_COLOUR
+    static[object_row:object_row + size, object_x0:object_x0 + size] = OBJECT_COLOUR
     for t in range(frames):
         rx = int(round(robot_x0 + speed * t))
-        ox = max(object_x0, rx + size)  # pushed once the robot touches it
-        video[t, row:row + size, ox:ox + size] = OBJECT_COLOUR
+        ox = max(object_x0, rx + size) if contact else object_x0  # pushed once the robot touches it
+        video[t, object_row:object_row + size, ox:ox + size] = OBJECT_COLOUR
         video[t, row:row + size, rx:rx + size] = ROBOT_COLOUR
         robot_rgb[t, row:row + size, rx:rx + size] = ROBOT_COLOUR
         eef_depth[t, row:row + size, rx:rx + size] = 200
@@ -43,11 +50,12 @@ def push_clip(frames: int, height: int, width: int, row: int, speed: float, size
 
 
 def write_clips(root: Path, frames: int, height: int, width: int, rows: list[int], speeds: list[float],
-                heldout: int = 0) -> Path:
+                heldout: int = 0, object_row: int | None = None) -> Path:
     """One clip per (row, speed); the last ``heldout`` go to the held-out split."""
     root.mkdir(parents=True, exist_ok=True)
     for i, (row, speed) in enumerate(zip(rows, speeds)):
         split = "heldout" if i >= len(rows) - heldout else "train"
-        save_clip(root / f"clip_{i:03d}.npz", **push_clip(frames, height, width, row, speed),
+        streams = push_clip(frames, height, width, row, speed, object_row=object_row)
+        save_clip(root / f"clip_{i:03d}.npz", **streams,
                   text="a red block pushes a blue block", split=split, episode=f"ep{i}")
     return root

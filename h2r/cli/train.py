@@ -1,0 +1,60 @@
+"""``h2r train``: train the world model on prepared clips (``torchrun`` for several processes)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from h2r.cli._common import progress_bar
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("train", help="train the world model on prepared clips",
+                              description="Train a flow-matching video world model on clips from `h2r prepare`. "
+                                          "Writes metrics.jsonl, loss_curve.png, samples/*.mp4 and checkpoint/ "
+                                          "(safetensors + config.json) to RUN_DIR. Under torchrun it trains "
+                                          "data-parallel (DDP, or FSDP2 for the wan14b backbone).")
+    p.add_argument("--data", required=True, metavar="CLIPS_DIR", help="clips folder (from `h2r prepare`)")
+    p.add_argument("--config", default="tiny", help="preset (tiny, wan14b) or a YAML/JSON file (default tiny)")
+    p.add_argument("-o", "--output", required=True, metavar="RUN_DIR", help="run folder")
+    p.add_argument("--resume", action="store_true", help="continue RUN_DIR from its last checkpoint")
+    p.add_argument("--steps", type=int, help="training steps (tiny default: 1200, about 1 h on 2 cores)")
+    p.add_argument("--layout", choices=("mesh", "mesh_depth", "state"), help="conditioning layout (default mesh_depth)")
+    p.add_argument("--batch-size", type=int, help="clips per step and process")
+    p.add_argument("--lr", type=float, help="peak learning rate")
+    p.add_argument("--seed", type=int, help="seed of data order, noise and initialisation")
+    p.add_argument("--ckpt-every", type=int, help="steps between checkpoints")
+    p.add_argument("--threads", type=int, help="CPU threads for torch (default: torch's choice)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import torch
+
+    from h2r.errors import H2RError
+    from h2r.training_report import code_version, write_loss_curve, write_sample
+    from worldmodel.config import RunConfig, load_run_config, replace
+    from worldmodel.train import METRICS_FILE, Callbacks, train
+
+    out = Path(args.output)
+    if not args.resume and out.is_dir() and any(out.iterdir()):
+        raise H2RError(f"{out}: exists and is not empty; pass --resume to continue it or choose another RUN_DIR")
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    base = load_run_config(args.config)
+    run_cfg = RunConfig(replace(base.model, layout=args.layout),
+                        replace(base.train, steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+                                ckpt_every=args.ckpt_every))
+    with progress_bar(run_cfg.train.steps, "train", unit="step") as bar:
+        def on_log(record: dict) -> None:
+            bar.n = record["step"]
+            bar.set_postfix(loss=f"{record['loss']:.4f}", refresh=False)
+            bar.update(0)
+
+        callbacks = Callbacks(on_log=on_log, on_sample=lambda step, gen, target: write_sample(out, step, gen, target))
+        checkpoint = train(run_cfg, args.data, out, resume=args.resume, callbacks=callbacks,
+                           code_version=code_version())
+    if (out / METRICS_FILE).is_file():
+        write_loss_curve(out / METRICS_FILE, out / "loss_curve.png")
+    print(f"checkpoint: {checkpoint}")
+    return 0
