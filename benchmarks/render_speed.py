@@ -3,8 +3,9 @@
 An 81-frame synthetic trajectory of a robot (default ``panda_inspire``) at 480x832. Ours renders all
 streams (RGB, depth, end-effector depth, segmentation) per frame in one pass; the baseline is
 ``mujoco.Renderer`` at default settings with separate RGB, depth and segmentation passes. Runs
-alternate, so both see the same load on a shared machine; best and median of the repeats are
-reported. Writes ``benchmarks/results/render_speed.json``.
+alternate, so both see the same load on a shared machine; best and median wall-clock fps of the
+repeats are reported, and CPU time per frame (all threads of this process, llvmpipe's included), which
+a busy machine disturbs less. Writes ``benchmarks/results/render_speed.json``.
 
     python benchmarks/render_speed.py [--robot panda_inspire] [--frames 81] [--size 480x832] [--repeats 5]
 """
@@ -91,27 +92,34 @@ def main() -> None:
     coverage = render_robot_streams(robot, q, T_cam_base, camera).mask.mean()  # warm-up (uploads)
     baseline.render(q[:2])
     times: dict[str, list[float]] = {"ours": [], "mujoco": []}
+    cpu: dict[str, list[float]] = {"ours": [], "mujoco": []}
     for _ in range(args.repeats):
         for name, fn in (("ours", lambda: render_robot_streams(robot, q, T_cam_base, camera)),
                          ("mujoco", lambda: baseline.render(q))):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             fn()
             times[name].append(time.perf_counter() - start)
+            cpu[name].append(time.process_time() - start_cpu)
     baseline.close()
     fps = {name: {"best": args.frames / min(v), "median": args.frames / statistics.median(v)}
            for name, v in times.items()}
+    cpu_ms = {name: 1000 * min(v) / args.frames for name, v in cpu.items()}
     ratio = {k: fps["ours"][k] / fps["mujoco"][k] for k in ("best", "median")}
+    ratio["cpu"] = cpu_ms["mujoco"] / cpu_ms["ours"]
     print(f"{args.robot}, {args.frames} frames at {H}x{W}, {args.repeats} alternating repeats, "
           f"robot covers {100 * coverage:.1f}% of pixels, {sum(p.num_faces for p in parts)} triangles (simplified)")
-    print(f"{'renderer':<34} {'best fps':>9} {'median fps':>11} {'ms/frame (best)':>16}")
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+    print(f"{'renderer':<34} {'best fps':>9} {'median fps':>11} {'wall ms/frame':>14} {'CPU ms/frame':>13}")
     for name, label in (("ours", "ours: one pass, 4 streams"), ("mujoco", "MuJoCo: rgb + depth + seg passes")):
-        print(f"{label:<34} {fps[name]['best']:>9.1f} {fps[name]['median']:>11.1f} {1000 / fps[name]['best']:>16.1f}")
-    print(f"{'ratio ours / MuJoCo':<34} {ratio['best']:>9.1f}x {ratio['median']:>10.1f}x")
+        print(f"{label:<34} {fps[name]['best']:>9.1f} {fps[name]['median']:>11.1f} "
+              f"{1000 / fps[name]['best']:>14.1f} {cpu_ms[name]:>13.1f}")
+    print(f"{'ratio ours / MuJoCo':<34} {ratio['best']:>8.1f}x {ratio['median']:>10.1f}x {'':>14} {ratio['cpu']:>12.1f}x")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({
         "robot": args.robot, "frames": args.frames, "size": [H, W], "repeats": args.repeats,
         "cpu_count": os.cpu_count(), "load_average": os.getloadavg(), "triangles": sum(p.num_faces for p in parts),
-        "robot_pixel_fraction": float(coverage), "seconds": times, "fps": fps, "ratio": ratio}, indent=2) + "\n")
+        "robot_pixel_fraction": float(coverage), "seconds": times, "cpu_seconds": cpu, "fps": fps,
+        "cpu_ms_per_frame": cpu_ms, "ratio": ratio}, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from render import Camera, MeshPart, Rasterizer, RobotStreams, part_from_trimesh
 
 SIMPLIFY_TOLERANCE_M = 2e-3  # arm links, p99 surface deviation: 0.7% of robot pixels change at 1.5 m, 480x832
 EEF_SIMPLIFY_TOLERANCE_M = 0.5e-3  # the hand or gripper, where contact happens (and meshes are small)
-_CACHE_VERSION = 2
+_CACHE_VERSION = 3
 
 
 def _load_cached(path) -> tuple[MeshPart, ...]:

@@ -122,16 +122,16 @@ def surface_deviation_m(original: MeshPart, simplified: MeshPart, quantile: floa
     return float(np.quantile(distance, quantile))
 
 
-def simplify(part: MeshPart, tolerance_m: float = 1e-3, min_faces: int = 256) -> MeshPart:
-    """The coarsest decimation (face budgets doubling from ``min_faces``) whose surface stays within
-    ``tolerance_m`` of the original for 99% of its vertices; at 1 mm that is sub-pixel at 480x832
-    for a robot a metre or so away."""
+def simplify(part: MeshPart, tolerance_m: float = 1e-3, min_faces: int = 64) -> MeshPart:
+    """The coarsest decimation (face budgets growing by 1.5x from ``min_faces``) whose surface stays
+    within ``tolerance_m`` of the original for 99% of its vertices; 1 mm is sub-pixel at 480x832 for a
+    robot a metre or so away."""
     if tolerance_m <= 0:
         raise RenderError(f"simplification tolerance must be positive, got {tolerance_m:g} m")
     budget = min_faces
-    while budget < part.num_faces // 2:
+    while budget < 0.75 * part.num_faces:
         candidate = decimate(part, budget)
         if surface_deviation_m(part, candidate) <= tolerance_m:
             return candidate
-        budget *= 2
+        budget = int(budget * 1.5)
     return part
