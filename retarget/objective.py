@@ -30,8 +30,9 @@ class FrameObjective:
         p = ca.SX.sym("params", self.num_params)
         self.residual = ca.Function("residual", [q, p], [self._residual(kin, q, p)], ["q", "params"], ["r"])
         self.num_residuals = self.residual.size1_out(0)
-        r = self.residual(q, p)
-        self.hessian = ca.Function("hessian", [q, p], [ca.hessian(ca.sumsqr(r), q)[0]], ["q", "params"], ["H"])
+        J = ca.jacobian(self.residual(q, p), q)
+        # Gauss–Newton Hessian of |r|² (positive semi-definite; IPOPT needs no inertia correction).
+        self.gauss_newton = ca.Function("gauss_newton", [q, p], [2 * J.T @ J], ["q", "params"], ["H"])
 
     def _residual(self, kin: CasadiKinematics, q: ca.SX, p: ca.SX) -> ca.SX:
         spec, cfg = self.spec, self.config

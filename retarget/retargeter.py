@@ -60,7 +60,7 @@ class Retargeter:
         self.kin = CasadiKinematics(model)
         self.objective = FrameObjective(self.kin, spec, config)
         self.per_frame = PerFrameSolver(self.objective)
-        self.trajectory = TrajectorySolver(self.objective)
+        self.trajectory = TrajectorySolver(self.objective, self.per_frame)
         self.reporter = Reporter(self.kin, spec)
         self._workspace: Workspace | None = None
 

@@ -4,16 +4,20 @@ Variables: ``q`` for every frame, ``(nq, T)``. Objective: the per-frame residual
 :mod:`retarget.objective` summed over frames, plus ``acceleration * |q[t+1] - 2 q[t] + q[t-1]|²``.
 Hard constraints: joint limits (variable bounds) and ``|q[t+1] - q[t]| <= v_max / fps``. Frames
 without a hand have no tracking terms; the smoothness term bridges them. One IPOPT solver is built per
-clip length and reused, the targets being parameters.
+clip length and reused, the targets being parameters. It starts from the per-frame solution after a few
+sparse whole-trajectory Levenberg–Marquardt steps, and uses a Gauss–Newton Hessian.
 """
 
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from retarget.errors import RetargetError
 from retarget.objective import FrameObjective
+from retarget.per_frame import PerFrameSolver
 from retarget.targets import HandTargets
 
 
@@ -28,8 +32,8 @@ def _second_difference(T: int) -> np.ndarray:
 class TrajectorySolver:
     """Caches one IPOPT solver per clip length; ``solve`` returns ``q (T, nq)``."""
 
-    def __init__(self, objective: FrameObjective):
-        self.objective = objective
+    def __init__(self, objective: FrameObjective, per_frame: PerFrameSolver):
+        self.objective, self.per_frame = objective, per_frame
         self._solvers: dict[int, ca.Function] = {}
 
     def _solver(self, T: int) -> ca.Function:
@@ -45,8 +49,9 @@ class TrajectorySolver:
             g = ca.vec(X[:, 1:] - X[:, :-1]) if T > 1 else ca.MX(0, 1)
             nlp = {"x": x, "p": p, "f": f, "g": g}
             lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
-            # Exact Hessian, assembled: frame blocks of the tracking terms plus the constant smoothness part.
-            blocks = obj.hessian.map(T)(X, P)  # (nq, nq * T)
+            # Hessian for IPOPT: Gauss–Newton blocks of the tracking terms plus the (exact, constant)
+            # smoothness part. Cheaper than the exact one and, from the presmoothed start, fewer iterations.
+            blocks = obj.gauss_newton.map(T)(X, P)  # (nq, nq * T)
             H_track = ca.diagcat(*ca.horzsplit(blocks, nq))
             H_smooth = ca.kron(ca.sparsify(ca.DM(2 * D.T @ D)), ca.DM.eye(nq))
             hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam_g], [ca.triu(lam_f * (H_track + H_smooth))],
@@ -61,6 +66,35 @@ class TrajectorySolver:
             self._solvers[T] = ca.nlpsol("retarget_trajectory", "ipopt", nlp, options)
         return self._solvers[T]
 
+    def _objective(self, q: np.ndarray, params: np.ndarray, D: np.ndarray) -> tuple[float, list, list]:
+        evaluations = [self.per_frame._cost(q[t], params[:, t]) for t in range(len(q))]
+        smooth = self.objective.config.acceleration * float(np.sum((D @ q) ** 2))
+        return sum(e[0] for e in evaluations) + smooth, [e[1] for e in evaluations], [e[2] for e in evaluations]
+
+    def presmooth(self, q: np.ndarray, params: np.ndarray, iterations: int = 3) -> np.ndarray:
+        """A few whole-trajectory Levenberg–Marquardt steps (sparse, within joint limits) before IPOPT.
+
+        The per-frame solution follows the noise; these steps bring in the smoothness term cheaply, so
+        IPOPT starts near its optimum.
+        """
+        spec, cfg = self.objective.spec, self.objective.config
+        T, nq = q.shape
+        D = _second_difference(T)
+        H_smooth = cfg.acceleration * sp.kron(sp.csr_matrix(D.T @ D), sp.eye(nq))
+        cost, rs, Js = self._objective(q, params, D)
+        damping = 1e-3
+        for _ in range(iterations):
+            H = sp.block_diag([J.T @ J for J in Js]) + H_smooth
+            g = np.concatenate([J.T @ r for J, r in zip(Js, rs)]) + H_smooth @ q.ravel()
+            step = spla.spsolve((H + damping * sp.diags(H.diagonal() + 1e-9)).tocsc(), -g).reshape(T, nq)
+            candidate = np.clip(q + step, spec.q_lower, spec.q_upper)
+            new_cost, new_rs, new_Js = self._objective(candidate, params, D)
+            if new_cost < cost:
+                q, cost, rs, Js, damping = candidate, new_cost, new_rs, new_Js, damping / 10
+            else:
+                damping *= 10
+        return q
+
     def solve(self, targets: HandTargets, fps: float, q_init: np.ndarray) -> tuple[np.ndarray, str]:
         """``(q (T, nq), IPOPT return status)`` starting from ``q_init (T, nq)``."""
         spec, cfg = self.objective.spec, self.objective.config
@@ -68,6 +102,7 @@ class TrajectorySolver:
         params = self.objective.params(targets)
         step = spec.v_max / fps if cfg.velocity_limits else np.full(nq, np.inf)
         solver = self._solver(T)
+        q_init = self.presmooth(q_init, params)
         result = solver(x0=q_init.ravel(), p=params.T.ravel(),
                         lbx=np.tile(spec.q_lower, T), ubx=np.tile(spec.q_upper, T),
                         lbg=-np.tile(step, T - 1), ubg=np.tile(step, T - 1))

@@ -1,5 +1,5 @@
-"""Objective derivatives vs central finite differences: per-frame residual Jacobian, trajectory gradient
-and the hand-assembled trajectory Hessian given to IPOPT."""
+"""Objective derivatives vs central finite differences: per-frame residual Jacobian, trajectory gradient,
+and the Gauss–Newton Hessian given to IPOPT (2 JᵀJ with J by finite differences, plus the smoothness part)."""
 
 from __future__ import annotations
 
@@ -67,5 +67,14 @@ def test_trajectory_gradient_and_hessian_match_finite_differences(problem):
     assert np.abs(grad - grad_fd).max() < 1e-5 * max(1.0, np.abs(grad).max())
     H = np.array(ca.densify(hess(x, p, 1.0, np.zeros(solver.size1_in("lbg")))))
     H = np.triu(H) + np.triu(H, 1).T
-    H_fd = central_differences(lambda z: np.array(grad_f(z, p)[1]).ravel(), x)
-    assert np.abs(H - H_fd).max() < 1e-4 * max(1.0, np.abs(H).max())
+    params = retargeter.objective.params(targets)
+    nq = retargeter.spec.nq
+    H_fd = np.zeros_like(H)
+    for t in range(T):
+        J_fd = central_differences(lambda z: retargeter.objective.residual(z, params[:, t]), q[t])
+        H_fd[t * nq:(t + 1) * nq, t * nq:(t + 1) * nq] = 2 * J_fd.T @ J_fd
+    D = np.zeros((T - 2, T))
+    for t in range(T - 2):
+        D[t, t:t + 3] = (1.0, -2.0, 1.0)
+    H_fd += 2 * retargeter.config.acceleration * np.kron(D.T @ D, np.eye(nq))
+    assert np.abs(H - H_fd).max() < 1e-5 * max(1.0, np.abs(H).max())
