@@ -1,8 +1,10 @@
 """One-pass OpenGL rasteriser (headless EGL): colour, depth, end-effector depth and part id at once.
 
 All parts live in one vertex buffer with a per-vertex part index; per-frame poses go to a float
-texture, so each frame is a single draw call into four render targets, read back straight into the
-output arrays. On a machine without a GPU, Mesa's llvmpipe runs it on the CPU cores.
+texture, so each frame is one draw (two: closed parts back-face culled, then open ones) into four
+render targets. Only the pixel box that the parts' bounding boxes project to is cleared and read back;
+the rest of each output stays background. Depth is the camera-frame z of the surface (exact, not the
+depth buffer). On a machine without a GPU, Mesa's llvmpipe runs it on the CPU cores.
 """
 
 from __future__ import annotations
