@@ -38,16 +38,21 @@ def default_config(robot: Robot, **overrides) -> RetargetConfig:
 
 
 @lru_cache(maxsize=8)
-def _retargeter(robot_name: str, config: RetargetConfig) -> Retargeter:
+def _cached_retargeter(robot_name: str, config: RetargetConfig) -> Retargeter:
     robot = load_robot(robot_name)
     return Retargeter(robot.model, retarget_spec(robot), config)
+
+
+def retargeter_for(robot_name: str, config: RetargetConfig | None = None) -> Retargeter:
+    """A (cached) retargeter for a registered robot or robot YAML file, with its default config."""
+    return _cached_retargeter(robot_name, config or default_config(load_robot(robot_name)))
 
 
 def retarget_clip(clip: HandClip, robot_name: str, mode: str = "trajectory", T_cam_base: np.ndarray | None = None,
                   config: RetargetConfig | None = None) -> tuple[Trajectory, RetargetResult]:
     """Retarget a hand clip onto a registered robot (or a robot YAML file)."""
     robot = load_robot(robot_name)
-    retargeter = _retargeter(robot_name, config or default_config(robot))
+    retargeter = retargeter_for(robot_name, config)
     result = retargeter.retarget(clip.keypoints, clip.fps, clip.side, T_cam_base=T_cam_base, mode=mode)
     trajectory = Trajectory(q=result.q, joint_names=robot.joint_names, fps=clip.fps, robot=robot_name,
                             T_cam_base=result.T_cam_base)

@@ -3,7 +3,9 @@
 Terms (each multiplied by the square root of its weight in :class:`~retarget.spec.RetargetConfig`):
 wrist position (m) and orientation (``vec(R - R_target) / sqrt(2)``, ≈ rad for small errors),
 palm-frame fingertip and intermediate vectors (m), thumb–finger pinch distances (m), a weak posture
-term toward ``q_rest`` and, in per-frame mode, a term toward the previous frame's ``q``.
+term toward ``q_rest``, in per-frame mode a term toward the previous frame's ``q`` and, optionally, a
+self-collision term: spheres of ``collision_radius_m`` at the fingertip and intermediate frames of
+different fingers must not overlap (a squared hinge, m).
 """
 
 from __future__ import annotations
@@ -16,6 +18,25 @@ from retarget.spec import THUMB_TIP, RetargetConfig, RetargetSpec
 from retarget.targets import HandTargets, pinch_pairs
 
 PINCH_EPS_M2 = 1e-8  # keeps the distance differentiable at contact
+
+
+def finger_of(keypoint: int) -> int:
+    """0 thumb, 1 index, 2 middle, 3 ring, 4 little (MediaPipe keypoints 1–20)."""
+    return (keypoint - 1) // 4
+
+
+def collision_pairs(spec: RetargetSpec) -> list[tuple[int, int]]:
+    """Pairs of fingertip/intermediate frames (indices into fingertips + intermediates) on different
+    fingers, except thumb tip–fingertip pairs, which pinch on purpose."""
+    keypoints = list(spec.fingertip_keypoints) + list(spec.intermediate_keypoints)
+    pairs = []
+    for i in range(len(keypoints)):
+        for j in range(i + 1, len(keypoints)):
+            a, b = keypoints[i], keypoints[j]
+            pinch = THUMB_TIP in (a, b) and {a, b} <= set(spec.fingertip_keypoints)
+            if finger_of(a) != finger_of(b) and not pinch:
+                pairs.append((i, j))
+    return pairs
 
 
 class FrameObjective:
@@ -59,6 +80,11 @@ class FrameObjective:
                 gap = positions[finger] - thumb
                 distance = ca.sqrt(ca.dot(gap, gap) + PINCH_EPS_M2)
                 terms.append(np.sqrt(cfg.pinch) * pinch_w[j] * (distance - pinch_m[j]))
+        if cfg.self_collision > 0:
+            for i, j in collision_pairs(spec):
+                gap = positions[i] - positions[j]
+                distance = ca.sqrt(ca.dot(gap, gap) + PINCH_EPS_M2)
+                terms.append(np.sqrt(cfg.self_collision) * ca.fmax(0, 2 * cfg.collision_radius_m - distance))
         terms.append(np.sqrt(cfg.rest) * (q - ca.DM(spec.q_rest)))
         terms.append(sqrt_previous * (q - q_prev))
         return ca.vertcat(*terms)

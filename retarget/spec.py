@@ -88,6 +88,8 @@ class RetargetConfig:
     pinch_start_m: float = 0.04  # human thumb–finger distance where the pinch term starts to act
     pinch_full_m: float = 0.02  # ... and where it has full weight
     acceleration: float = 30.0  # per (rad/frame²)² of joint acceleration (trajectory mode)
+    self_collision: float = 0.0  # per m² of overlap of finger spheres (0: off)
+    collision_radius_m: float = 0.008  # sphere radius at fingertip and intermediate frames
     rest: float = 3e-2  # per rad² toward q_rest (resolves redundancy, keeps the arm away from its limits)
     previous: float = 1e-1  # per rad² toward the previous frame's q (per-frame mode)
     hand_scale: float | None = None  # overrides RetargetSpec.hand_scale when set
@@ -97,7 +99,7 @@ class RetargetConfig:
 
     def __post_init__(self) -> None:
         weights = ("wrist_position", "wrist_rotation", "fingertip", "intermediate", "pinch",
-                   "acceleration", "rest", "previous")
+                   "acceleration", "self_collision", "collision_radius_m", "rest", "previous")
         for name in weights:
             if getattr(self, name) < 0:
                 raise RetargetError(f"RetargetConfig.{name} must be >= 0")

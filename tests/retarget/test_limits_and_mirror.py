@@ -119,3 +119,28 @@ def test_unknown_side_and_mode_list_the_choices(retargeter, clip):
         retargeter.retarget(clip, FPS, "middle")
     with pytest.raises(RetargetError, match="trajectory, per-frame"):
         retargeter.retarget(clip, FPS, "right", mode="fast")
+
+
+def test_self_collision_term_keeps_fingers_apart(panda_allegro_model, smooth_qs):
+    from retarget.objective import collision_pairs
+
+    model, spec = panda_allegro_model
+    plain = Retargeter(model, spec, RetargetConfig())
+    q = smooth_qs(spec, 6, FPS, 5)
+    keypoints = keypoints_from_robot(plain.kin, spec, q, T_CAM_BASE, "right", scale=1.6)
+    crossed = keypoints.copy()
+    crossed[:, [8, 12]] = (keypoints[:, [8, 12]] + keypoints[:, [12, 8]]) / 2  # index and middle tips meet
+    radius = 0.01
+    guarded = Retargeter(model, spec, RetargetConfig(self_collision=1e6, collision_radius_m=radius))
+    pairs = collision_pairs(spec)
+    frames = list(spec.fingertip_frames) + list(spec.intermediate_frames)
+    index, middle = spec.fingertip_keypoints.index(8), spec.fingertip_keypoints.index(12)
+    assert (index, middle) in pairs and (0, index) not in pairs  # thumb tip–index tip pinches
+    distances = {}
+    for name, retargeter in (("plain", plain), ("guarded", guarded)):
+        result = retargeter.retarget(crossed, FPS, "right", T_cam_base=T_CAM_BASE)
+        tip = retargeter.kin.frame_position
+        gaps = [np.linalg.norm(np.array(tip(frames[index])(qt)) - np.array(tip(frames[middle])(qt))) for qt in result.q]
+        distances[name] = min(gaps)
+    assert distances["plain"] < 2 * radius - 0.005
+    assert distances["guarded"] > 2 * radius - 0.002

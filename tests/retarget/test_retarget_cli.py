@@ -18,12 +18,12 @@ T_CAM_BASE = pose_from_xyz_rpy([0.1, 0.45, 1.1, -np.pi / 2, 0.0, 0.3])
 
 @pytest.fixture(scope="module")
 def keypoints():
-    from h2r.retargeting import _retargeter, default_config
+    from h2r.retargeting import retargeter_for
     from h2r.robots import load_robot
     from retarget.synthetic import keypoints_from_robot
 
     robot = load_robot("panda_inspire")
-    retargeter = _retargeter("panda_inspire", default_config(robot))
+    retargeter = retargeter_for("panda_inspire")
     q = (robot.q_lower + robot.q_upper) / 2 + 0.01 * np.arange(8)[:, None]  # 0.16 rad/s: within every limit
     return keypoints_from_robot(retargeter.kin, retargeter.spec, q, T_CAM_BASE, "right", scale=robot.hand_scale)
 
