@@ -60,7 +60,8 @@ class TrajectorySolver:
                        "ipopt.max_iter": cfg.max_iterations, "ipopt.tol": cfg.tolerance,
                        # Started from the per-frame solution, near the optimum: a small fixed barrier, and stop
                        # once the objective stalls (the arm's null space is flat and crawls otherwise).
-                       "ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-3, "ipopt.acceptable_tol": 1.0,
+                       "ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-3, "ipopt.acceptable_tol": 1e6,
+                       "ipopt.acceptable_constr_viol_tol": 1e-9,
                        "ipopt.acceptable_obj_change_tol": 1e-4, "ipopt.acceptable_iter": 2,
                        "ipopt.bound_relax_factor": 0.0, "hess_lag": hess_lag}
             self._solvers[T] = ca.nlpsol("retarget_trajectory", "ipopt", nlp, options)
