@@ -61,12 +61,17 @@ def test_depth_and_masks_match_open3d_raycasting(rasterizer: Rasterizer) -> None
                                 _pose(np.array([1.2, 0.2, 0.4]), np.array([0.18, 0.05, 0.75]))]),
                       np.stack([_pose(np.array([-0.4, 0.9, 0.0]), np.array([0.0, 0.1, 1.1])),
                                 _pose(np.array([0.0, 0.0, 0.0]), np.array([-0.3, -0.15, 0.6])),
-                                _pose(np.array([0.1, 1.5, 0.2]), np.array([0.45, 0.0, 0.7]))])])
+                                _pose(np.array([0.1, 1.5, 0.2]), np.array([0.45, 0.0, 0.7]))]),
+                      # partly out of view: across the left and bottom image borders
+                      np.stack([_pose(np.array([0.0, 0.3, 0.0]), np.array([-0.62, 0.1, 0.9])),
+                                _pose(np.array([0.0, 0.0, 0.0]), np.array([0.1, 0.36, 0.7])),
+                                _pose(np.array([0.4, 0.2, 0.9]), np.array([0.2, -0.3, 0.8]))])])
     streams = rasterizer.render(poses, CAMERA)
+    assert streams.mask[2][:, 0].any() and streams.mask[2][-1].any()  # cut by the image borders
     for t in range(len(poses)):
         ref_depth, ref_ids = _raycast(parts, poses[t], CAMERA)
         both = (streams.seg[t] >= 0) & (ref_ids >= 0)
-        assert both.sum() > 20_000
+        assert both.sum() > 5_000
         assert np.median(np.abs(streams.depth_m[t][both] - ref_depth[both])) <= 1e-3
         assert np.mean(streams.seg[t] == ref_ids) >= 0.99
         assert np.mean((streams.depth_m[t] > 0) == (ref_depth > 0)) >= 0.99
