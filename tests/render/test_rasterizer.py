@@ -64,7 +64,7 @@ def test_depth_and_masks_match_open3d_raycasting(rasterizer: Rasterizer) -> None
                                 _pose(np.array([0.1, 1.5, 0.2]), np.array([0.45, 0.0, 0.7]))]),
                       # partly out of view: across the left and bottom image borders
                       np.stack([_pose(np.array([0.0, 0.3, 0.0]), np.array([-0.62, 0.1, 0.9])),
-                                _pose(np.array([0.0, 0.0, 0.0]), np.array([0.1, 0.36, 0.7])),
+                                _pose(np.array([0.0, 0.0, 0.0]), np.array([0.1, 0.3, 0.7])),
                                 _pose(np.array([0.4, 0.2, 0.9]), np.array([0.2, -0.3, 0.8]))])])
     streams = rasterizer.render(poses, CAMERA)
     assert streams.mask[2][:, 0].any() and streams.mask[2][-1].any()  # cut by the image borders
