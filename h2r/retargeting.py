@@ -13,6 +13,8 @@ import numpy as np
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.trajectory import Trajectory
 from h2r.robots import Robot, load_robot
+from retarget.errors import RetargetError
+from retarget.placement import UP_CAM, table_plane
 from retarget.retargeter import Retargeter, RetargetResult
 from retarget.spec import RetargetConfig, RetargetSpec
 
@@ -48,13 +50,28 @@ def retargeter_for(robot_name: str, config: RetargetConfig | None = None) -> Ret
     return _cached_retargeter(robot_name, config or default_config(load_robot(robot_name)))
 
 
+def clip_table(clip: HandClip) -> tuple[np.ndarray, float | None, str]:
+    """``(up_cam, table_height_m, how)``: the table plane of the first depth frame, if the clip has depth."""
+    if clip.depth is None:
+        return UP_CAM, None, "automatic (up = camera -y)"
+    mask = None if clip.hand_mask is None else ~clip.hand_mask[0]
+    try:
+        up, height = table_plane(clip.depth[0], clip.K, mask)
+    except RetargetError:
+        return UP_CAM, None, "automatic (up = camera -y; no table plane in the depth)"
+    return up, height, "automatic (on the table plane found in the depth)"
+
+
 def retarget_clip(clip: HandClip, robot_name: str, mode: str = "trajectory", T_cam_base: np.ndarray | None = None,
                   config: RetargetConfig | None = None) -> tuple[Trajectory, RetargetResult]:
     """Retarget a hand clip onto a registered robot (or a robot YAML file)."""
     robot = load_robot(robot_name)
     retargeter = retargeter_for(robot_name, config)
-    result = retargeter.retarget(clip.keypoints, clip.fps, clip.side, T_cam_base=T_cam_base, mode=mode)
+    up_cam, table_height_m, placement = clip_table(clip)
+    result = retargeter.retarget(clip.keypoints, clip.fps, clip.side, T_cam_base=T_cam_base, mode=mode,
+                                 up_cam=up_cam, table_height_m=table_height_m)
     trajectory = Trajectory(q=result.q, joint_names=robot.joint_names, fps=clip.fps, robot=robot_name,
                             T_cam_base=result.T_cam_base)
-    report = {"robot": robot_name, "clip_side": clip.side, **result.report}
+    report = {"robot": robot_name, "clip_side": clip.side,
+              "placement": "given" if T_cam_base is not None else placement, **result.report}
     return trajectory, dataclasses.replace(result, report=report)

@@ -54,8 +54,12 @@ def _level_frame(up: np.ndarray) -> np.ndarray:
 
 
 def candidate_base_poses(T_cam_palm: np.ndarray, valid: np.ndarray, workspace: Workspace,
-                         up_cam: np.ndarray = UP_CAM, num_yaws: int = 8) -> np.ndarray:
-    """``(num_yaws, 4, 4)`` base poses: the rest-aligned yaw first, then yaws turned by 2π k / num_yaws."""
+                         up_cam: np.ndarray = UP_CAM, table_height_m: float | None = None,
+                         num_yaws: int = 8) -> np.ndarray:
+    """``(num_yaws, 4, 4)`` base poses: the rest-aligned yaw first, then yaws turned by 2π k / num_yaws.
+
+    With ``table_height_m`` (``up_cam · p`` on the table) each base is lowered or raised onto the table.
+    """
     T_aligned = auto_base_pose(T_cam_palm, valid, workspace, up_cam)
     candidates = [T_aligned]
     for k in range(1, num_yaws):
@@ -67,7 +71,11 @@ def candidate_base_poses(T_cam_palm: np.ndarray, valid: np.ndarray, workspace: W
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, -R @ offset
         candidates.append(T)
-    return np.array(candidates)
+    candidates = np.array(candidates)
+    if table_height_m is not None:
+        up = np.asarray(up_cam, float) / np.linalg.norm(up_cam)
+        candidates[:, :3, 3] -= np.outer(candidates[:, :3, 3] @ up - table_height_m, up)
+    return candidates
 
 
 def auto_base_pose(T_cam_palm: np.ndarray, valid: np.ndarray, workspace: Workspace,
@@ -119,3 +127,43 @@ def pose_from_xyz_rpy(xyz_rpy: np.ndarray) -> np.ndarray:
                  [-sp, cp * sr, cp * cr]]
     T[:3, 3] = (x, y, z)
     return T
+
+
+def table_plane(depth_m: np.ndarray, K: np.ndarray, mask: np.ndarray | None = None, samples: int = 4000,
+                iterations: int = 200, inlier_m: float = 0.01, seed: int = 0) -> tuple[np.ndarray, float]:
+    """``(up (3,), height_m)``: the dominant plane (a table) of a depth image, ``up · p = height_m`` on it.
+
+    ``up`` (camera frame) is the plane normal pointing toward the camera, which is up for a table seen
+    from above.
+
+    ``depth_m`` (H, W) metres, 0 or NaN invalid; ``mask`` (H, W) True where pixels may be used (e.g. not
+    the hand). RANSAC on back-projected points, refined by least squares on the inliers; the normal
+    points toward the camera, which is up for a table seen from above.
+    """
+    valid = np.isfinite(depth_m) & (depth_m > 0)
+    if mask is not None:
+        valid &= mask
+    v, u = np.nonzero(valid)
+    if len(u) < 3:
+        raise RetargetError("the depth image has too few valid pixels to find a table plane")
+    rng = np.random.default_rng(seed)
+    pick = rng.choice(len(u), size=min(samples, len(u)), replace=False)
+    z = depth_m[v[pick], u[pick]]
+    points = np.stack([(u[pick] - K[0, 2]) * z / K[0, 0], (v[pick] - K[1, 2]) * z / K[1, 1], z], axis=1)
+    best = np.zeros(len(points), dtype=bool)
+    for _ in range(iterations):
+        a, b, c = points[rng.choice(len(points), 3, replace=False)]
+        normal = np.cross(b - a, c - a)
+        if np.linalg.norm(normal) < 1e-12:
+            continue
+        normal /= np.linalg.norm(normal)
+        inliers = np.abs((points - a) @ normal) < inlier_m
+        if inliers.sum() > best.sum():
+            best = inliers
+    if best.sum() < 3:
+        raise RetargetError("no plane found in the depth image; pass the base pose explicitly")
+    inlier_points = points[best]
+    centre = inlier_points.mean(axis=0)
+    normal = np.linalg.svd(inlier_points - centre)[2][2]
+    up = normal if normal @ centre < 0 else -normal
+    return up, float(up @ centre)

@@ -71,11 +71,12 @@ class Retargeter:
         return self._workspace
 
     def retarget(self, keypoints: np.ndarray, fps: float, side: str, T_cam_base: np.ndarray | None = None,
-                 mode: str = "trajectory", up_cam: np.ndarray = UP_CAM) -> RetargetResult:
+                 mode: str = "trajectory", up_cam: np.ndarray = UP_CAM,
+                 table_height_m: float | None = None) -> RetargetResult:
         """Retarget keypoints ``(T, 21, 3)`` (camera frame, metres, NaN = unseen) seen at ``fps``.
 
-        ``T_cam_base`` places the robot; ``None`` chooses it from the wrist trajectory (``up_cam`` is
-        the up direction in the camera frame).
+        ``T_cam_base`` places the robot; ``None`` chooses it from the wrist trajectory, upright along
+        ``up_cam`` (camera frame) and, given ``table_height_m`` (``up_cam · p`` on a table), standing on it.
         """
         if mode not in MODES:
             raise RetargetError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
@@ -98,7 +99,7 @@ class Retargeter:
             raise RetargetError(f"no frame shows every keypoint this robot needs ({', '.join(map(str, needed))})")
         if (~valid).any():
             warnings.append(f"{int((~valid).sum())} of {len(valid)} frames have no hand; bridged by smoothness")
-        T_cam_base = self._base_pose(keypoints, T_cam_palm, valid, T_cam_base, up_cam)
+        T_cam_base = self._base_pose(keypoints, T_cam_palm, valid, T_cam_base, up_cam, table_height_m)
         scale = self.config.hand_scale or self.spec.hand_scale
         targets = hand_targets(keypoints, T_cam_palm, valid, T_cam_base, self.spec, self.config, scale)
         unreachable = (unreachable_frames(targets.wrist_base, valid, self.workspace) if self.spec.has_arm
@@ -116,13 +117,13 @@ class Retargeter:
         return RetargetResult(q=q, T_cam_base=T_cam_base, report=report)
 
     def _best_base_pose(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray,
-                        up_cam: np.ndarray) -> np.ndarray:
+                        up_cam: np.ndarray, table_height_m: float | None) -> np.ndarray:
         """The candidate base pose whose quick per-frame fit of a few frames (no velocity limits) is best."""
         frames = np.flatnonzero(valid)[np.linspace(0, valid.sum() - 1, min(PLACEMENT_FRAMES, valid.sum())).astype(int)]
         sub_valid = np.ones(len(frames), dtype=bool)
         scale = self.config.hand_scale or self.spec.hand_scale
         best, best_cost = None, np.inf
-        for T_cam_base in candidate_base_poses(T_cam_palm, valid, self.workspace, up_cam):
+        for T_cam_base in candidate_base_poses(T_cam_palm, valid, self.workspace, up_cam, table_height_m):
             targets = hand_targets(keypoints[frames], T_cam_palm[frames], sub_valid, T_cam_base, self.spec,
                                    self.config, scale)
             q = self.per_frame.solve(targets, 1.0, False, self.spec.q_rest, self.config.previous,
@@ -133,7 +134,7 @@ class Retargeter:
         return best
 
     def _base_pose(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray,
-                   T_cam_base: np.ndarray | None, up_cam: np.ndarray) -> np.ndarray:
+                   T_cam_base: np.ndarray | None, up_cam: np.ndarray, table_height_m: float | None) -> np.ndarray:
         if T_cam_base is not None:
             T_cam_base = np.asarray(T_cam_base, dtype=float)
             if T_cam_base.shape != (4, 4) or not np.allclose(T_cam_base[:3, :3] @ T_cam_base[:3, :3].T,
@@ -141,7 +142,7 @@ class Retargeter:
                 raise RetargetError("T_cam_base must be a 4x4 rigid transform (orthonormal rotation)")
             return T_cam_base
         if self.spec.has_arm:
-            return self._best_base_pose(keypoints, T_cam_palm, valid, up_cam)
+            return self._best_base_pose(keypoints, T_cam_palm, valid, up_cam, table_height_m)
         R_ee, p_ee = (np.array(x) for x in self.kin.frame_pose(self.spec.ee_frame)(self.spec.q_rest))
         T_base_ee = np.eye(4)
         T_base_ee[:3, :3], T_base_ee[:3, 3] = R_ee, p_ee.ravel()
