@@ -22,13 +22,13 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
-from h2r.cli._common import parse_size  # noqa: E402
-from h2r.robot_streams import render_robot_streams, robot_parts  # noqa: E402
-from h2r.robots import load_robot  # noqa: E402
-from render import Camera, look_at  # noqa: E402
+from h2r.cli._common import parse_size
+from h2r.robot_streams import render_robot_streams, robot_parts
+from h2r.robots import load_robot
+from render import Camera, look_at
 
 RESULTS = Path(__file__).parent / "results" / "render_speed.json"
 

@@ -37,7 +37,7 @@ def _line(mask: np.ndarray, camera: Camera, a: np.ndarray, b: np.ndarray, width_
     (ua, va), (ub, vb) = camera.project(np.stack([a, b]))
     width_px = camera.K[0, 0] * width_m / (0.5 * (a[2] + b[2]))
     thickness = int(np.clip(round(width_px), 1, 4 * max(camera.height, camera.width)))
-    cv2.line(mask, (int(round(ua)), int(round(va))), (int(round(ub)), int(round(vb))), 1, thickness, cv2.LINE_8)
+    cv2.line(mask, (round(ua), round(va)), (round(ub), round(vb)), 1, thickness, cv2.LINE_8)
 
 
 def hand_mask_from_keypoints(keypoints_cam: np.ndarray, camera: Camera,

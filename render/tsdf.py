@@ -18,6 +18,8 @@ from render.mesh import MeshPart
 from render.rasterizer import Rasterizer
 from render.static import Inpainter, OpenCVInpainter, dilate
 
+DEFAULT_INPAINTER = OpenCVInpainter()
+
 
 @dataclass(frozen=True)
 class TSDFConfig:
@@ -89,7 +91,7 @@ def fuse_tsdf(rgb: np.ndarray, depth_m: np.ndarray, T_world_cam: np.ndarray, cam
 
 
 def render_scene(scene: MeshPart, T_world_cam: np.ndarray, camera: Camera,
-                 inpainter: Inpainter | None = OpenCVInpainter()) -> tuple[np.ndarray, np.ndarray]:
+                 inpainter: Inpainter | None = DEFAULT_INPAINTER) -> tuple[np.ndarray, np.ndarray]:
     """Unlit ``static_rgb (T,H,W,3)`` and ``scene_depth_m (T,H,W)`` of a world-frame scene mesh per pose.
 
     With an ``inpainter``, pixels the scene does not cover are filled (colour and depth alike).

@@ -43,8 +43,8 @@ def _keypoints() -> np.ndarray:
 
 def _clip(T_world_cam: np.ndarray, **overrides) -> HandClip:
     rgb, depth = _frames(T_world_cam)
-    fields = dict(keypoints=_keypoints(), fps=16.0, K=K, image_size=(H, W), rgb=rgb, depth=depth,
-                  hand_mask=np.zeros((T, H, W), bool), T_world_cam=T_world_cam)
+    fields = {"keypoints": _keypoints(), "fps": 16.0, "K": K, "image_size": (H, W), "rgb": rgb, "depth": depth,
+              "hand_mask": np.zeros((T, H, W), bool), "T_world_cam": T_world_cam}
     return HandClip(**{**fields, **overrides})
 
 
