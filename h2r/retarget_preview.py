@@ -18,6 +18,7 @@ from h2r.errors import H2RError
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.trajectory import Trajectory
 from h2r.io import atomic_file
+from h2r.robot_streams import camera_poses_of_base
 from h2r.robots import Robot
 
 BONES = [(0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (0, 9), (9, 10), (10, 11), (11, 12),
@@ -42,8 +43,8 @@ def _dot(image: np.ndarray, a: np.ndarray, color: tuple[int, int, int]) -> None:
         cv2.circle(image, tuple(int(v) for v in a), 4, color, -1, cv2.LINE_AA)
 
 
-def draw_frame(clip: HandClip, trajectory: Trajectory, robot: Robot, t: int) -> np.ndarray:
-    """One RGB image (H, W, 3) uint8 of frame ``t``."""
+def draw_frame(clip: HandClip, trajectory: Trajectory, robot: Robot, t: int, T_cam_base: np.ndarray) -> np.ndarray:
+    """One RGB image (H, W, 3) uint8 of frame ``t``; ``T_cam_base`` is the base in this frame's camera."""
     H, W = clip.image_size
     image = clip.rgb[t].copy() if clip.rgb is not None else np.full((H, W, 3), 96, np.uint8)
     human = _project(clip.K, clip.keypoints[t])
@@ -51,12 +52,12 @@ def draw_frame(clip: HandClip, trajectory: Trajectory, robot: Robot, t: int) -> 
         _line(image, human[i], human[j], (40, 200, 40))
     for point in human:
         _dot(image, point, (40, 200, 40))
-    T_cam_wrist = trajectory.T_cam_base @ robot.frame_pose(trajectory.q[t], robot.ee_frame)
+    T_cam_wrist = T_cam_base @ robot.frame_pose(trajectory.q[t], robot.ee_frame)
     axes = T_cam_wrist[:3, 3] + AXIS_M * T_cam_wrist[:3, :3].T
     wrist_px, axes_px = _project(clip.K, T_cam_wrist[None, :3, 3])[0], _project(clip.K, axes)
     for axis_px, color in zip(axes_px, ((255, 0, 0), (0, 255, 0), (0, 0, 255))):
         _line(image, wrist_px, axis_px, color)
-    tips = np.array([(trajectory.T_cam_base @ robot.frame_pose(trajectory.q[t], f))[:3, 3]
+    tips = np.array([(T_cam_base @ robot.frame_pose(trajectory.q[t], f))[:3, 3]
                      for f in robot.fingertip_frames])
     for point in _project(clip.K, tips):
         _dot(image, point, (230, 30, 30))
@@ -70,13 +71,14 @@ def write_preview(path: str | os.PathLike, clip: HandClip, trajectory: Trajector
     if suffix not in (".png", ".mp4"):
         raise H2RError(f"{path}: preview must be a .png or .mp4 file")
     T = len(trajectory.q)
+    T_cam_base = camera_poses_of_base(trajectory.T_cam_base, T, clip.T_world_cam)  # (T, 4, 4)
     if suffix == ".png":
         frames = np.unique(np.linspace(0, T - 1, min(PNG_FRAMES, T)).round().astype(int))
-        strip = np.concatenate([draw_frame(clip, trajectory, robot, t) for t in frames], axis=1)
+        strip = np.concatenate([draw_frame(clip, trajectory, robot, t, T_cam_base[t]) for t in frames], axis=1)
         with atomic_file(path) as tmp:
             imageio.imwrite(tmp, strip, format="png")
         return
     with atomic_file(path) as tmp:
         with imageio.get_writer(tmp, format="FFMPEG", fps=clip.fps, codec="libx264", macro_block_size=1) as writer:
             for t in range(T):
-                writer.append_data(draw_frame(clip, trajectory, robot, t))
+                writer.append_data(draw_frame(clip, trajectory, robot, t, T_cam_base[t]))

@@ -1,5 +1,9 @@
 """Glue between the robot registry and the ``retarget`` library: specs, per-robot configs, clips.
 
+A clip is retargeted in its first frame's camera: ``T_cam_base`` is the base in that camera, and with
+a moving camera (``clip.T_world_cam``) the base stays fixed in the world
+(``h2r.robot_streams.camera_poses_of_base`` gives it per frame).
+
 Per-robot weight defaults live in :data:`CONFIG_OVERRIDES` (keyed by the robot's hand name).
 """
 
@@ -50,6 +54,12 @@ def retargeter_for(robot_name: str, config: RetargetConfig | None = None) -> Ret
     return _cached_retargeter(robot_name, config or default_config(load_robot(robot_name)))
 
 
+def keypoints_in_first_camera(clip: HandClip) -> np.ndarray:
+    """Keypoints ``(T, 21, 3)`` in the first frame's camera, where a moving camera's robot base stays put."""
+    T_c0_ct = np.linalg.inv(clip.T_world_cam[0]) @ clip.T_world_cam  # (T, 4, 4)
+    return np.einsum("tij,tkj->tki", T_c0_ct[:, :3, :3], clip.keypoints) + T_c0_ct[:, None, :3, 3]
+
+
 def clip_table(clip: HandClip) -> tuple[np.ndarray, float | None, str]:
     """``(up_cam, table_height_m, how)``: the table plane of the first depth frame, if the clip has depth."""
     if clip.depth is None:
@@ -68,8 +78,8 @@ def retarget_clip(clip: HandClip, robot_name: str, mode: str = "trajectory", T_c
     robot = load_robot(robot_name)
     retargeter = retargeter_for(robot_name, config)
     up_cam, table_height_m, placement = clip_table(clip)
-    result = retargeter.retarget(clip.keypoints, clip.fps, clip.side, T_cam_base=T_cam_base, mode=mode,
-                                 up_cam=up_cam, table_height_m=table_height_m)
+    result = retargeter.retarget(keypoints_in_first_camera(clip), clip.fps, clip.side, T_cam_base=T_cam_base,
+                                 mode=mode, up_cam=up_cam, table_height_m=table_height_m)
     trajectory = Trajectory(q=result.q, joint_names=robot.joint_names, fps=clip.fps, robot=robot_name,
                             T_cam_base=result.T_cam_base)
     report = {"robot": robot_name, "clip_side": clip.side,

@@ -2,7 +2,8 @@
 
 ``.npz`` (no pickled objects): ``q`` (T, nq) float64 in ``joint_names`` order (rad or m), ``joint_names``
 (nq,) unicode, ``fps`` 0-d float, ``robot`` 0-d unicode (a registry name or a robot YAML path),
-``T_cam_base`` (4, 4) float64 (robot base in the OpenCV camera frame). The retargeting report is a JSON
+``T_cam_base`` (4, 4) float64 (robot base in the OpenCV camera frame of the clip's first frame; with a
+moving camera the base stays fixed in the world). The retargeting report is a JSON
 file beside it (see :func:`report_path`).
 """
 

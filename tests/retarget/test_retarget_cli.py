@@ -88,3 +88,17 @@ def test_bad_options_are_one_line_exit_2_and_no_output(tmp_path, keypoints, caps
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and word in err, err
     assert not out.exists()
+
+
+def test_moving_camera_clip_keeps_the_base_fixed_in_the_world(keypoints):
+    from h2r.retargeting import retarget_clip
+    from retarget.placement import pose_from_xyz_rpy as pose
+
+    T_world_cam = np.array([pose([0.02 * t, -0.01 * t, 0.0, 0.0, 0.01 * t, 0.02 * t]) for t in range(len(keypoints))])
+    T_ct_c0 = np.linalg.inv(T_world_cam) @ T_world_cam[0]  # keypoints seen from the moving camera
+    moving_kp = np.einsum("tij,tkj->tki", T_ct_c0[:, :3, :3], keypoints) + T_ct_c0[:, None, :3, 3]
+    static = HandClip(keypoints=keypoints, fps=16.0, K=K, image_size=(240, 320))
+    moving = HandClip(keypoints=moving_kp, fps=16.0, K=K, image_size=(240, 320), T_world_cam=T_world_cam)
+    a, _ = retarget_clip(static, "panda_inspire", mode="per-frame", T_cam_base=T_CAM_BASE)
+    b, _ = retarget_clip(moving, "panda_inspire", mode="per-frame", T_cam_base=T_CAM_BASE)
+    assert np.abs(a.q - b.q).max() < 1e-6
