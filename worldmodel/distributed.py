@@ -57,7 +57,10 @@ def barrier() -> None:
 
 def full_train_state(core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer
                      ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor], dict[str, Any]]:
-    """Unsharded trainable weights, optimizer tensors (``opt/<param>/<key>``) and optimizer metadata."""
+    """Unsharded trainable weights, optimizer tensors (``opt/<param>/<key>``) and optimizer metadata.
+
+    Every rank must call it (it gathers); the optimizer part is complete on rank 0 only.
+    """
     weights = {}
     for name, param in core.named_parameters():
         if param.requires_grad:
@@ -65,8 +68,8 @@ def full_train_state(core: nn.Module, model: nn.Module, optimizer: torch.optim.O
             weights[name] = full.detach().cpu().contiguous()
     optim = get_optimizer_state_dict(core, optimizer, options=_FULL)
     tensors = {f"opt/{name}/{key}": torch.as_tensor(value).detach().cpu().contiguous()
-               for name, entry in optim["state"].items() for key, value in entry.items()}
-    return weights, tensors, {"param_groups": optim["param_groups"]}
+               for name, entry in optim.get("state", {}).items() for key, value in entry.items()}
+    return weights, tensors, {"param_groups": optim.get("param_groups", [])}
 
 
 def load_train_state(core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer,

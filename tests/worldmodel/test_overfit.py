@@ -27,7 +27,7 @@ def psnr(a: np.ndarray, b: np.ndarray) -> float:
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-    torch.set_num_threads(2)
+    torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("overfit")
     clips = write_clips(root / "clips", FRAMES, HEIGHT, WIDTH, [PUSH_ROW, PASS_ROW], [2.0, 3.0],
                         object_row=PUSH_ROW)
