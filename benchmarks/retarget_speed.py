@@ -28,22 +28,13 @@ from retarget.hand_frame import palm_poses  # noqa: E402
 from retarget.placement import pose_from_xyz_rpy  # noqa: E402
 from retarget.report import mean_abs_jerk  # noqa: E402
 from retarget.retargeter import Retargeter  # noqa: E402
-from retarget.synthetic import keypoints_from_robot  # noqa: E402
+from retarget.synthetic import keypoints_from_robot, smooth_joint_motion  # noqa: E402
 from retarget.targets import hand_targets  # noqa: E402
 
+SPEED_FRACTION = 0.4  # of the velocity limits
 FPS, FRAMES, NOISE_M = 16.0, 81, 0.005
 T_CAM_BASE = pose_from_xyz_rpy([0.1, 0.45, 1.1, -np.pi / 2, 0.0, 0.3])
 RESULTS = Path(__file__).parent / "results" / "retarget_speed.json"
-
-
-def smooth_motion(spec, seed: int) -> np.ndarray:
-    """(T, nq) sinusoids in the middle of the joint ranges at <= 40 % of the velocity limits."""
-    rng = np.random.default_rng(seed)
-    span = spec.q_upper - spec.q_lower
-    omega = rng.uniform(0.5, 1.5, spec.nq)
-    amplitude = np.minimum(0.2 * span, 0.4 * spec.v_max / omega)
-    t = np.arange(FRAMES)[:, None] / FPS
-    return spec.q_lower + span * rng.uniform(0.35, 0.65, spec.nq) + amplitude * np.sin(omega * t + rng.uniform(0, 6, spec.nq))
 
 
 def per_frame_step_times(retargeter: Retargeter, keypoints: np.ndarray, q_start: np.ndarray) -> np.ndarray:
@@ -72,7 +63,7 @@ def main() -> None:
     build_s = time.perf_counter() - start
     rows = []
     for seed in range(args.repeats):
-        q_true = smooth_motion(retargeter.spec, seed)
+        q_true = smooth_joint_motion(retargeter.spec, FRAMES, FPS, seed, SPEED_FRACTION)
         clean = keypoints_from_robot(retargeter.kin, retargeter.spec, q_true, T_CAM_BASE, robot.side or "right",
                                      scale=robot.hand_scale)
         noisy = clean + np.random.default_rng(100 + seed).normal(0, NOISE_M, clean.shape)
@@ -84,11 +75,12 @@ def main() -> None:
             row[mode] = {"seconds": elapsed, "cpu_seconds": cpu, "jerk": mean_abs_jerk(result.q, FPS),
                          "wrist_pos_err_mm": result.report["wrist_pos_err_mm"]["mean"],
                          "fingertip_err_mm": result.report["fingertip_err_mm"]["mean"],
-                         "ipopt_iterations": (retargeter.trajectory._solvers[FRAMES].stats()["iter_count"]
-                                              if mode == "trajectory" else None)}
+                         "ipopt": result.report["ipopt"]}
         steps = per_frame_step_times(retargeter, noisy, result.q[0])
-        row["per_frame_step_ms"] = {"median": 1e3 * float(np.median(steps)), "p95": 1e3 * float(np.percentile(steps, 95))}
-        row["auto_placement_s"] = _timed(lambda: retargeter.retarget(noisy, FPS, robot.side or "right", mode="per-frame"))
+        row["per_frame_step_ms"] = {"median": 1e3 * float(np.median(steps)),
+                                    "p95": 1e3 * float(np.percentile(steps, 95))}
+        row["auto_placement_s"] = _timed(lambda: retargeter.retarget(noisy, FPS, robot.side or "right",
+                                                                     mode="per-frame"))
         rows.append(row)
     warm = rows[1:] or rows  # the first call builds the IPOPT solver
     traj_s = float(np.mean([r["trajectory"]["cpu_seconds"] for r in warm]))

@@ -38,23 +38,15 @@ from h2r.robots.erd import erd_path  # noqa: E402
 from retarget.hand_frame import palm_poses  # noqa: E402
 from retarget.placement import pose_from_xyz_rpy  # noqa: E402
 from retarget.retargeter import Retargeter  # noqa: E402
-from retarget.synthetic import keypoints_from_robot  # noqa: E402
+from retarget.synthetic import keypoints_from_robot, smooth_joint_motion  # noqa: E402
 from retarget.targets import hand_targets  # noqa: E402
 
 torch.set_num_threads(1)
+SPEED_FRACTION = 0.4  # of the velocity limits
 FPS, FRAMES, NOISE_M, SEEDS = 16.0, 81, 0.005, (0, 1, 2)
 T_CAM_BASE = pose_from_xyz_rpy([0.1, 0.45, 1.1, -np.pi / 2, 0.0, 0.3])
 ALLEGRO_URDF = "allegro_hand_description/urdf/allegro_right_hand.urdf"
 RESULTS = Path(__file__).parent / "results" / "vs_dex_retargeting.json"
-
-
-def smooth_motion(spec, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    span = spec.q_upper - spec.q_lower
-    omega = rng.uniform(0.5, 1.5, spec.nq)
-    amplitude = np.minimum(0.2 * span, 0.4 * spec.v_max / omega)
-    t = np.arange(FRAMES)[:, None] / FPS
-    return spec.q_lower + span * rng.uniform(0.35, 0.65, spec.nq) + amplitude * np.sin(omega * t + rng.uniform(0, 6, spec.nq))
 
 
 def tips_in_root(model: pin.Model, q: np.ndarray, root: str, tips: tuple[str, ...]) -> np.ndarray:
@@ -80,7 +72,7 @@ def main() -> None:
     dex_index = [dex_robot.dof_joint_names.index(n) for n in hand]  # h2r hand order -> dex order
     rows = []
     for seed in SEEDS:
-        q_true = smooth_motion(spec, seed)
+        q_true = smooth_joint_motion(spec, FRAMES, FPS, seed, SPEED_FRACTION)
         keypoints = keypoints_from_robot(ours.kin, spec, q_true, T_CAM_BASE, "right", scale=spec.hand_scale)
         keypoints += np.random.default_rng(100 + seed).normal(0, NOISE_M, keypoints.shape)
         T_cam_palm, valid = palm_poses(keypoints, "right")

@@ -88,9 +88,9 @@ class Retargeter:
         start = time.perf_counter()
         warnings: list[str] = []
         if self.spec.side is not None and side != self.spec.side:
+            warnings.append(f"a {side} hand drives a {self.spec.side} robot hand: the motion is mirrored "
+                            "across the camera's y-z plane")
             keypoints, side = mirror_keypoints(keypoints), self.spec.side
-            warnings.append(f"a {side == 'right' and 'left' or 'right'} hand drives a {side} robot hand: "
-                            "the motion is mirrored across the camera's y-z plane")
         T_cam_palm, valid = palm_poses(keypoints, side)
         used = list(self.spec.fingertip_keypoints) + list(self.spec.intermediate_keypoints)
         valid &= np.isfinite(keypoints[:, used]).all(axis=(1, 2))
@@ -109,17 +109,20 @@ class Retargeter:
                             "expect large wrist errors there (try another --base-pose)")
         q = self.per_frame.solve(targets, fps, self.config.velocity_limits, self.spec.q_rest,
                                  self.config.previous, self.config.max_iterations, self.config.tolerance)
+        ipopt = None
         if mode == "trajectory":
-            q, status = self.trajectory.solve(targets, fps, q)
-            if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-                warnings.append(f"IPOPT stopped with {status}; the result is its last iterate")
+            q, ipopt = self.trajectory.solve(targets, fps, q)
+            if ipopt["status"] not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+                warnings.append(f"IPOPT stopped with {ipopt['status']}; the result is its last iterate")
         report = self.reporter.report(q, targets, fps, mode, time.perf_counter() - start, warnings, unreachable)
+        report["ipopt"] = ipopt
         return RetargetResult(q=q, T_cam_base=T_cam_base, report=report)
 
     def _best_base_pose(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray,
                         up_cam: np.ndarray, table_height_m: float | None) -> np.ndarray:
         """The candidate base pose whose quick per-frame fit of a few frames (no velocity limits) is best."""
-        frames = np.flatnonzero(valid)[np.linspace(0, valid.sum() - 1, min(PLACEMENT_FRAMES, valid.sum())).astype(int)]
+        visible = np.flatnonzero(valid)
+        frames = visible[np.linspace(0, len(visible) - 1, min(PLACEMENT_FRAMES, len(visible))).astype(int)]
         sub_valid = np.ones(len(frames), dtype=bool)
         scale = self.config.hand_scale or self.spec.hand_scale
         best, best_cost = None, np.inf

@@ -34,3 +34,16 @@ def keypoints_from_robot(kin: CasadiKinematics, spec: RetargetSpec, q: np.ndarra
     indices = list(spec.fingertip_keypoints) + list(spec.intermediate_keypoints)
     keypoints[:, indices] = keypoints[:, [WRIST]] + (points_cam - keypoints[:, [WRIST]]) / scale
     return keypoints
+
+
+def smooth_joint_motion(spec: RetargetSpec, num_frames: int, fps: float, seed: int = 0,
+                        speed_fraction: float = 0.5) -> np.ndarray:
+    """``(T, nq)`` seeded sinusoids in the middle of the joint ranges, at most ``speed_fraction`` of
+    the velocity limits."""
+    rng = np.random.default_rng(seed)
+    span = spec.q_upper - spec.q_lower
+    centre = spec.q_lower + span * rng.uniform(0.35, 0.65, spec.nq)
+    omega = rng.uniform(0.5, 1.5, spec.nq)  # rad/s
+    amplitude = np.minimum(0.2 * span, speed_fraction * spec.v_max / omega)
+    t = np.arange(num_frames)[:, None] / fps
+    return centre + amplitude * np.sin(omega * t + rng.uniform(0, 2 * np.pi, spec.nq))

@@ -96,8 +96,8 @@ class TrajectorySolver:
                 damping *= 10
         return q
 
-    def solve(self, targets: HandTargets, fps: float, q_init: np.ndarray) -> tuple[np.ndarray, str]:
-        """``(q (T, nq), IPOPT return status)`` starting from ``q_init (T, nq)``."""
+    def solve(self, targets: HandTargets, fps: float, q_init: np.ndarray) -> tuple[np.ndarray, dict]:
+        """``(q (T, nq), {"status", "iterations"} of IPOPT)`` starting from ``q_init (T, nq)``."""
         spec, cfg = self.objective.spec, self.objective.config
         T, nq = targets.num_frames, spec.nq
         params = self.objective.params(targets)
@@ -107,8 +107,9 @@ class TrajectorySolver:
         result = solver(x0=q_init.ravel(), p=params.T.ravel(),
                         lbx=np.tile(spec.q_lower, T), ubx=np.tile(spec.q_upper, T),
                         lbg=-np.tile(step, T - 1), ubg=np.tile(step, T - 1))
-        status = solver.stats()["return_status"]
+        stats = solver.stats()
+        status = stats["return_status"]
         if status in ("Invalid_Number_Detected", "Error_In_Step_Computation"):
             raise RetargetError(f"IPOPT failed ({status}); try --mode per-frame or check the clip for outliers")
         q = np.array(result["x"]).reshape(T, nq)
-        return np.clip(q, spec.q_lower, spec.q_upper), status
+        return np.clip(q, spec.q_lower, spec.q_upper), {"status": status, "iterations": int(stats["iter_count"])}

@@ -9,6 +9,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from retarget.spec import RetargetSpec
+
 HERE = Path(__file__).parent
 
 
@@ -50,10 +52,8 @@ def random_qs():
     return random_configurations
 
 
-def panda_allegro() -> tuple[pin.Model, "RetargetSpec"]:
+def panda_allegro() -> tuple[pin.Model, RetargetSpec]:
     """A Panda arm (fingers locked) with a right Allegro hand on its flange, and its retargeting spec."""
-    from retarget.spec import RetargetSpec
-
     panda = load_urdf_model("panda")
     fingers = [panda.getJointId(n) for n in ("panda_finger_joint1", "panda_finger_joint2") if panda.existJointName(n)]
     arm = pin.buildReducedModel(panda, fingers, pin.neutral(panda))
@@ -72,17 +72,6 @@ def panda_allegro() -> tuple[pin.Model, "RetargetSpec"]:
     return model, spec
 
 
-def smooth_trajectory(spec, num_frames: int, fps: float, seed: int = 0, speed_fraction: float = 0.5) -> np.ndarray:
-    """``(T, nq)`` sinusoids inside the joint limits, at most ``speed_fraction`` of the velocity limits."""
-    rng = np.random.default_rng(seed)
-    span = spec.q_upper - spec.q_lower
-    centre = spec.q_lower + span * rng.uniform(0.35, 0.65, spec.nq)
-    omega = rng.uniform(0.5, 1.5, spec.nq)  # rad/s
-    amplitude = np.minimum(0.2 * span, speed_fraction * spec.v_max / omega)
-    t = np.arange(num_frames)[:, None] / fps
-    return centre + amplitude * np.sin(omega * t + rng.uniform(0, 2 * np.pi, spec.nq))
-
-
 @pytest.fixture(scope="session")
 def panda_allegro_model():
     """``(model, spec)`` of a Panda with an Allegro hand, assembled from the example-robot-data URDFs."""
@@ -92,4 +81,6 @@ def panda_allegro_model():
 @pytest.fixture
 def smooth_qs():
     """``(spec, T, fps, seed) -> (T, nq)`` smooth joint trajectories within position and velocity limits."""
-    return smooth_trajectory
+    from retarget.synthetic import smooth_joint_motion
+
+    return smooth_joint_motion
