@@ -36,11 +36,8 @@ def test_fk_equals_pinocchio_on_every_frame(name, urdf_model, random_qs):
     assert_fk_matches_pinocchio(urdf_model(name), random_qs)
 
 
-@pytest.mark.parametrize("name", ["panda", "allegro", "mimic_finger"])
-def test_jacobian_equals_finite_differences_and_pinocchio(name, urdf_model, random_qs):
-    model = urdf_model(name)
+def assert_jacobian_matches(model: pin.Model, frame: str, random_qs) -> None:
     kin = CasadiKinematics(model)
-    frame = model.frames[-1].name
     pose, jac = kin.frame_pose(frame), kin.frame_jacobian(frame)
     data = model.createData()
     eps = 1e-6
@@ -58,6 +55,12 @@ def test_jacobian_equals_finite_differences_and_pinocchio(name, urdf_model, rand
         pin.updateFramePlacements(model, data)
         J_pin = pin.getFrameJacobian(model, data, model.getFrameId(frame), pin.LOCAL_WORLD_ALIGNED)
         assert np.abs(J - J_pin).max() < 1e-9
+
+
+@pytest.mark.parametrize("name", ["panda", "allegro", "mimic_finger"])
+def test_jacobian_equals_finite_differences_and_pinocchio(name, urdf_model, random_qs):
+    model = urdf_model(name)
+    assert_jacobian_matches(model, model.frames[-1].name, random_qs)
 
 
 def test_mimic_joint_follows_multiplier_and_offset(urdf_model, random_qs):
@@ -88,3 +91,5 @@ def test_every_registered_robot(random_qs):
     for name in robots.robot_names():
         robot = robots.load_robot(name)
         assert_fk_matches_pinocchio(robot.model, random_qs, n=100)
+        for frame in (robot.ee_frame, robot.fingertip_frames[0]):
+            assert_jacobian_matches(robot.model, frame, random_qs)

@@ -43,7 +43,7 @@ def adversarial_clips(clip: np.ndarray) -> dict[str, np.ndarray]:
     gap[3:13] = np.nan  # a run of 10 unseen frames
     curled = clip.copy()
     curled[:, 4:21] = clip[:, [0]] + 3.0 * (clip[:, 4:21] - clip[:, [0]])  # fingers far longer than the robot's
-    return {"far": far, "flipping": flipping, "gap": gap, "curled": curled, "single": clip[:1]}
+    return {"far": far, "flipping": flipping, "gap": gap, "curled": curled, "single": clip[:1], "two": clip[:2]}
 
 
 @pytest.mark.parametrize("mode", ["trajectory", "per-frame"])
