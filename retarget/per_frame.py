@@ -55,7 +55,8 @@ class PerFrameSolver:
         for i, array in enumerate((self._r, self._Jt)):
             self._buffer.set_res(i, memoryview(array))
 
-    def _cost(self, q: np.ndarray, p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    def evaluate(self, q: np.ndarray, p: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """``(|r|², r (nr,), J (nr, nq))`` at one frame (not thread-safe: it reuses buffers)."""
         self._q[:], self._p[:] = q, p
         self._evaluate()
         r, J = self._r.copy(), self._Jt.T.copy()
@@ -65,12 +66,12 @@ class PerFrameSolver:
                     iterations: int, tolerance: float) -> np.ndarray:
         """One frame: Levenberg–Marquardt from ``q0`` within ``lower <= q <= upper``."""
         q = np.clip(q0, lower, upper)
-        cost, r, J = self._cost(q, p)
+        cost, r, J = self.evaluate(q, p)
         damping = 1e-6
         for _ in range(iterations):
             H = J.T @ J
             step = _box_step(H + damping * np.diag(np.diag(H) + 1e-9), J.T @ r, lower - q, upper - q)
-            new_cost, new_r, new_J = self._cost(q + step, p)
+            new_cost, new_r, new_J = self.evaluate(q + step, p)
             if new_cost < cost:
                 q, converged = q + step, cost - new_cost < tolerance * max(cost, 1e-12)
                 cost, r, J = new_cost, new_r, new_J
@@ -86,7 +87,7 @@ class PerFrameSolver:
     def total_cost(self, q: np.ndarray, targets: HandTargets) -> float:
         """Sum over frames of the tracking cost ``|r|²`` of ``q (T, nq)``."""
         params = self.objective.params(targets)
-        return float(sum(self._cost(q[t], params[:, t])[0] for t in range(len(q))))
+        return float(sum(self.evaluate(q[t], params[:, t])[0] for t in range(len(q))))
 
     def _solve_first(self, q_init: np.ndarray, p: np.ndarray, tolerance: float, num_starts: int) -> np.ndarray:
         """The best of several starts for a frame with no previous solution."""
@@ -94,7 +95,7 @@ class PerFrameSolver:
         rng = np.random.default_rng(0)
         solutions = [self.solve_frame(q0, p, spec.q_lower, spec.q_upper, FIRST_FRAME_ITERATIONS, tolerance)
                      for q0 in [q_init, *rng.uniform(spec.q_lower, spec.q_upper, (num_starts - 1, spec.nq))]]
-        costs = np.array([self._cost(q, p)[0] for q in solutions])
+        costs = np.array([self.evaluate(q, p)[0] for q in solutions])
         # Several arm branches fit the wrist about equally well; take the one nearest the rest posture.
         good = np.flatnonzero(costs <= costs.min() * (1 + 1e-2) + 1e-6)
         arm = slice(0, len(spec.arm_joints))

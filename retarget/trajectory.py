@@ -68,7 +68,7 @@ class TrajectorySolver:
         return self._solvers[T]
 
     def _objective(self, q: np.ndarray, params: np.ndarray, D: np.ndarray) -> tuple[float, list, list]:
-        evaluations = [self.per_frame._cost(q[t], params[:, t]) for t in range(len(q))]
+        evaluations = [self.per_frame.evaluate(q[t], params[:, t]) for t in range(len(q))]
         smooth = self.objective.config.acceleration * float(np.sum((D @ q) ** 2))
         return sum(e[0] for e in evaluations) + smooth, [e[1] for e in evaluations], [e[2] for e in evaluations]
 
