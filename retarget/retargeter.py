@@ -113,7 +113,7 @@ class Retargeter:
         if mode == "trajectory":
             q, ipopt = self.trajectory.solve(targets, fps, q)
             if ipopt["status"] not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
-                warnings.append(f"IPOPT stopped with {ipopt['status']}; the result is its last iterate")
+                warnings.append(f"IPOPT did not converge ({ipopt['status']}); the result may be less smooth or accurate")
         report = self.reporter.report(q, targets, fps, mode, time.perf_counter() - start, warnings, unreachable)
         report["ipopt"] = ipopt
         return RetargetResult(q=q, T_cam_base=T_cam_base, report=report)

@@ -15,10 +15,20 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from retarget.errors import RetargetError
 from retarget.objective import FrameObjective
 from retarget.per_frame import PerFrameSolver
 from retarget.targets import HandTargets
+
+
+def feasible(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """``q (T, nq)`` moved the least, frame by frame, into the joint limits and ``|q[t] - q[t-1]| <= step``.
+
+    A no-op on IPOPT's converged solutions; it guarantees the hard limits on unconverged ones.
+    """
+    out = np.clip(q, lower, upper)
+    for t in range(1, len(out)):
+        out[t] = np.clip(out[t], np.maximum(lower, out[t - 1] - step), np.minimum(upper, out[t - 1] + step))
+    return out
 
 
 def _second_difference(T: int) -> np.ndarray:
@@ -103,13 +113,12 @@ class TrajectorySolver:
         params = self.objective.params(targets)
         step = spec.v_max / fps if cfg.velocity_limits else np.full(nq, np.inf)
         solver = self._solver(T)
-        q_init = self.presmooth(q_init, params)
-        result = solver(x0=q_init.ravel(), p=params.T.ravel(),
+        result = solver(x0=self.presmooth(q_init, params).ravel(), p=params.T.ravel(),
                         lbx=np.tile(spec.q_lower, T), ubx=np.tile(spec.q_upper, T),
                         lbg=-np.tile(step, T - 1), ubg=np.tile(step, T - 1))
         stats = solver.stats()
         status = stats["return_status"]
-        if status in ("Invalid_Number_Detected", "Error_In_Step_Computation"):
-            raise RetargetError(f"IPOPT failed ({status}); try --mode per-frame or check the clip for outliers")
         q = np.array(result["x"]).reshape(T, nq)
-        return np.clip(q, spec.q_lower, spec.q_upper), {"status": status, "iterations": int(stats["iter_count"])}
+        if not np.isfinite(q).all():
+            q, status = q_init, f"{status} (kept the per-frame solution)"
+        return feasible(q, spec.q_lower, spec.q_upper, step), {"status": status, "iterations": int(stats["iter_count"])}
