@@ -102,3 +102,13 @@ def test_moving_camera_clip_keeps_the_base_fixed_in_the_world(keypoints):
     a, _ = retarget_clip(static, "panda_inspire", mode="per-frame", T_cam_base=T_CAM_BASE)
     b, _ = retarget_clip(moving, "panda_inspire", mode="per-frame", T_cam_base=T_CAM_BASE)
     assert np.abs(a.q - b.q).max() < 1e-6
+
+
+def test_mp4_preview_has_every_frame(tmp_path, keypoints):
+    import imageio.v2 as imageio
+
+    clip, out, preview = tmp_path / "clip.npz", tmp_path / "traj.npz", tmp_path / "fit.mp4"
+    write_clip(clip, keypoints)
+    assert main(["retarget", str(clip), "-o", str(out), "--mode", "per-frame", "--preview", str(preview)]) == 0
+    with imageio.get_reader(preview) as reader:
+        assert sum(1 for _ in reader) == len(keypoints)
