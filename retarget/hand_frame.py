@@ -1,7 +1,10 @@
 """The palm frame of a human hand from its 21 keypoints, and left/right mirroring.
 
-The frame follows the palm convention of :mod:`retarget.spec`. It is estimated for a right hand; a
-left hand is mirrored into a right hand (x → -x in the camera frame), estimated, and mirrored back.
+The frame follows the palm convention of :mod:`retarget.spec`: x is the least-squares normal of the
+plane through the wrist and the index, middle, ring and little MCPs (keypoints 0, 5, 9, 13, 17), signed
+toward the palm; z is wrist → middle MCP made orthogonal to x (Gram–Schmidt); y = z × x. It is
+estimated for a right hand; a left hand is mirrored into a right hand (x → -x in the camera frame),
+estimated, and mirrored back.
 """
 
 from __future__ import annotations
