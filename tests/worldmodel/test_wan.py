@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
@@ -78,3 +79,24 @@ def test_wan_without_weights_folder_is_a_clear_error():
 
     with pytest.raises(WorldModelError, match="model.weights"):
         WanWorldModel(WanModelConfig())
+
+
+def test_wan_backbone_trains_resumes_and_samples_through_the_common_loop(tmp_path):
+    from synthetic import write_clips
+
+    from worldmodel.config import RunConfig
+    from worldmodel.sample import generate
+    from worldmodel.train import train
+
+    clips = write_clips(tmp_path / "clips", 5, 32, 32, [2, 12], [3.0, 2.0])
+    cfg = TrainConfig(steps=2, batch_size=1, warmup_steps=1, ema_decay=0.0, log_every=1, eval_every=10**9,
+                      ckpt_every=1, sample_every=10**9)
+    train(RunConfig(tiny_config(layout="mesh"), cfg), clips, tmp_path / "run")
+    train(RunConfig(tiny_config(layout="mesh"), TrainConfig(**{**cfg.__dict__, "steps": 3})), clips,
+          tmp_path / "run", resume=True)
+    model = load_checkpoint(tmp_path / "run")
+    assert model.step == 3 and model.layout.name == "mesh"
+    assert model.transformer.patch_embedding.in_channels == 36 + 16
+    clip = np.load(clips / "clip_000.npz")
+    video = generate(model, {k: clip[k] for k in ("static_rgb", "robot_rgb")}, seed=0)  # 4 distilled steps
+    assert video.shape == (5, 32, 32, 3) and video.dtype == np.uint8
