@@ -64,7 +64,9 @@ def _free_xy(rng: np.random.Generator, layout: SceneLayout, avoid: SceneObject |
 
 def script_task(name: str, layout: SceneLayout, rng: np.random.Generator) -> ScriptedTask:
     """Waypoints of task ``name`` on a random object of ``layout``."""
-    obj = layout.objects[int(rng.integers(len(layout.objects)))]
+    stable = [o for o in layout.objects if o.shape != "sphere"] if name == "push" else []
+    candidates = stable or list(layout.objects)  # a pushed sphere rolls off the table
+    obj = candidates[int(rng.integers(len(candidates)))]
     c = np.asarray(obj.pos_m)
     up = np.array([0.0, 0.0, 0.12])
     yaw = _grip_yaw(obj)
