@@ -99,7 +99,7 @@ class Retargeter:
             raise RetargetError(f"no frame shows every keypoint this robot needs ({', '.join(map(str, needed))})")
         if (~valid).any():
             warnings.append(f"{int((~valid).sum())} of {len(valid)} frames have no hand; bridged by smoothness")
-        T_cam_base = self._base_pose(keypoints, T_cam_palm, valid, T_cam_base, up_cam, table_height_m)
+        T_cam_base = self._base_pose(keypoints, T_cam_palm, valid, fps, T_cam_base, up_cam, table_height_m)
         scale = self.config.hand_scale or self.spec.hand_scale
         targets = hand_targets(keypoints, T_cam_palm, valid, T_cam_base, self.spec, self.config, scale)
         unreachable = (unreachable_frames(targets.wrist_base, valid, self.workspace) if self.spec.has_arm
@@ -118,25 +118,28 @@ class Retargeter:
         report["ipopt"] = ipopt
         return RetargetResult(q=q, T_cam_base=T_cam_base, report=report)
 
-    def _best_base_pose(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray,
+    def _best_base_pose(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray, fps: float,
                         up_cam: np.ndarray, table_height_m: float | None) -> np.ndarray:
-        """The candidate base pose whose quick per-frame fit of a few frames (no velocity limits) is best."""
+        """The candidate base pose whose quick per-frame fit of a few frames is best (velocity limits
+        scaled to the frames' spacing)."""
         visible = np.flatnonzero(valid)
         frames = visible[np.linspace(0, len(visible) - 1, min(PLACEMENT_FRAMES, len(visible))).astype(int)]
+        spacing_s = max(float(np.diff(frames).max()) if len(frames) > 1 else 1.0, 1.0) / fps
         sub_valid = np.ones(len(frames), dtype=bool)
         scale = self.config.hand_scale or self.spec.hand_scale
         best, best_cost = None, np.inf
         for T_cam_base in candidate_base_poses(T_cam_palm, valid, self.workspace, up_cam, table_height_m):
             targets = hand_targets(keypoints[frames], T_cam_palm[frames], sub_valid, T_cam_base, self.spec,
                                    self.config, scale)
-            q = self.per_frame.solve(targets, 1.0, False, self.spec.q_rest, self.config.previous,
-                                     PLACEMENT_ITERATIONS, self.config.tolerance, first_frame_starts=1)
+            q = self.per_frame.solve(targets, 1.0 / spacing_s, self.config.velocity_limits, self.spec.q_rest,
+                                     self.config.previous, PLACEMENT_ITERATIONS, self.config.tolerance,
+                                     first_frame_starts=1)
             cost = self.per_frame.total_cost(q, targets)
             if cost < best_cost:
                 best, best_cost = T_cam_base, cost
         return best
 
-    def _base_pose(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray,
+    def _base_pose(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray, fps: float,
                    T_cam_base: np.ndarray | None, up_cam: np.ndarray, table_height_m: float | None) -> np.ndarray:
         if T_cam_base is not None:
             T_cam_base = np.asarray(T_cam_base, dtype=float)
@@ -145,7 +148,7 @@ class Retargeter:
                 raise RetargetError("T_cam_base must be a 4x4 rigid transform (orthonormal rotation)")
             return T_cam_base
         if self.spec.has_arm:
-            return self._best_base_pose(keypoints, T_cam_palm, valid, up_cam, table_height_m)
+            return self._best_base_pose(keypoints, T_cam_palm, valid, fps, up_cam, table_height_m)
         R_ee, p_ee = (np.array(x) for x in self.kin.frame_pose(self.spec.ee_frame)(self.spec.q_rest))
         T_base_ee = np.eye(4)
         T_base_ee[:3, :3], T_base_ee[:3, 3] = R_ee, p_ee.ravel()
