@@ -8,6 +8,7 @@ cached on disk under the h2r cache (``render-meshes``), keyed by the assembled U
 from __future__ import annotations
 
 import functools
+import os
 
 import numpy as np
 
@@ -54,7 +55,8 @@ def _robot_parts(robot: Robot, tolerance_m: float) -> tuple[MeshPart, ...]:
 
 
 @functools.lru_cache(maxsize=4)
-def _rasterizer(robot: Robot, height: int, width: int) -> Rasterizer:
+def _rasterizer(robot: Robot, height: int, width: int, pid: int) -> Rasterizer:
+    """One per process (``pid``): an OpenGL context does not survive a fork into pool workers."""
     return Rasterizer(robot_parts(robot), height, width)
 
 
@@ -82,7 +84,7 @@ def render_robot_streams(robot: Robot, q: np.ndarray, T_cam_base: np.ndarray, ca
     if q.ndim != 2 or q.shape[1] != robot.nq:
         raise H2RError(f"q must be (T, {robot.nq}) for robot {robot.name}, got {q.shape}")
     T_cam_geom = camera_poses_of_base(T_cam_base, len(q), T_world_cam)[:, None] @ robot.link_poses(q)
-    return _rasterizer(robot, camera.height, camera.width).render(T_cam_geom, camera)
+    return _rasterizer(robot, camera.height, camera.width, os.getpid()).render(T_cam_geom, camera)
 
 
 def segment_links(robot: Robot) -> list[str]:

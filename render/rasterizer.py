@@ -9,6 +9,7 @@ depth buffer). On a machine without a GPU, Mesa's llvmpipe runs it on the CPU co
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -94,14 +95,23 @@ class RobotStreams:
         return len(self.rgb)
 
 
+_context_pid: int | None = None  # the process that initialised OpenGL (Mesa's EGL state does not survive fork)
+
+
 def _create_context():
+    global _context_pid
     import moderngl
 
+    if _context_pid is not None and _context_pid != os.getpid():
+        raise RenderError("cannot render in a process forked after rendering started (EGL hangs there); start "
+                          "worker pools with the 'spawn' or 'forkserver' method")
     try:
-        return moderngl.create_context(standalone=True, backend="egl", require=330)
+        ctx = moderngl.create_context(standalone=True, backend="egl", require=330)
     except Exception as exc:  # noqa: BLE001 - any EGL failure means the same fix
         raise RenderError(f"cannot create a headless OpenGL (EGL) context ({exc}); install the Debian "
                           "packages libegl1 libegl-mesa0 libgl1 libgles2 (see bootstrap.sh)") from None
+    _context_pid = os.getpid()
+    return ctx
 
 
 class Rasterizer:

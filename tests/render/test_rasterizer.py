@@ -158,3 +158,22 @@ def test_size_and_pose_mismatch_raise(rasterizer: Rasterizer) -> None:
         rasterizer.render(np.tile(np.eye(4), (1, 3, 1, 1)), CAMERA.resized(240, 416))
     with pytest.raises(RenderError, match=r"\(T, 3, 4, 4\)"):
         rasterizer.render(np.tile(np.eye(4), (1, 2, 1, 1)), CAMERA)
+
+
+def test_forked_process_gets_an_error_not_a_hang(rasterizer: Rasterizer) -> None:
+    import multiprocessing
+
+    def child(queue) -> None:
+        try:
+            Rasterizer(_scene_parts(), 8, 8)
+            queue.put("created")
+        except RenderError as exc:
+            queue.put(str(exc))
+
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    process = ctx.Process(target=child, args=(queue,))
+    process.start()
+    message = queue.get(timeout=60)
+    process.join(timeout=10)
+    assert "spawn" in message
