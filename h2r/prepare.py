@@ -15,17 +15,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from h2r.conditioning import model_conditions
 from h2r.errors import H2RError
+from h2r.images import resize_frames
 from h2r.io import save_json
-from h2r.robot_streams import render_robot_streams
 from h2r.sim.dataset import load_episode
 from h2r.sim.nominal import SIGNALS, nominal_trajectory, raw_trajectory
 from render.camera import Camera
-from render.depth import encode_depth
 from worldmodel.data import save_clip
 
 SUMMARY_FILE = "summary.json"
@@ -65,20 +63,6 @@ def signal_trajectory(robot: Any, ep: dict[str, np.ndarray], signal: str, start:
                               ep["qvel"][start] if "qvel" in ep else None, timestep)
 
 
-def state_vector(robot: Any, q: np.ndarray) -> np.ndarray:
-    """(T, 6 + n_hand) float32: ee position (m), extrinsic xyz roll-pitch-yaw (rad), hand joints."""
-    poses = np.stack([robot.frame_pose(qt, robot.ee_frame) for qt in q])
-    rpy = Rotation.from_matrix(poses[:, :3, :3]).as_euler("xyz")
-    return np.concatenate([poses[:, :3, 3], rpy, q[:, len(robot.arm_joints):]], axis=1).astype(np.float32)
-
-
-def _resize(frames: np.ndarray, height: int, width: int, nearest: bool = False) -> np.ndarray:
-    if frames.shape[1:3] == (height, width):
-        return frames
-    mode = cv2.INTER_NEAREST if nearest else cv2.INTER_AREA
-    return np.stack([cv2.resize(f, (width, height), interpolation=mode) for f in frames])
-
-
 def _window(frames: np.ndarray, start: int, n: int) -> np.ndarray:
     """Frames ``start..start+n`` of a per-frame stream, or its single frame repeated."""
     return np.repeat(frames[:1], n, axis=0) if len(frames) == 1 else frames[start:start + n]
@@ -90,25 +74,22 @@ def episode_clips(robot: Any, ep: dict[str, np.ndarray], name: str, cfg: Prepare
     clips = []
     for start in range(0, T - F + 1, F):
         q = signal_trajectory(robot, ep, cfg.signal, start, F)
-        state = state_vector(robot, q)
         for cam in (str(c) for c in ep["cameras"]):
             rgb = ep[f"{cam}.rgb"]
-            camera = Camera(ep[f"{cam}.K"], rgb.shape[1], rgb.shape[2]).resized(cfg.height, cfg.width)
+            camera = Camera(ep[f"{cam}.K"], rgb.shape[1], rgb.shape[2])
             moving = bool(ep.get(f"{cam}.moving", False))
             T_cam_base = _window(ep[f"{cam}.T_cam_base"].reshape(-1, 4, 4), start, F)[0]
             T_world_cam = ep[f"{cam}.T_world_cam"][start:start + F] if moving else None
-            streams = render_robot_streams(robot, q, T_cam_base, camera, T_world_cam)
-            video = _resize(rgb[start:start + F], cfg.height, cfg.width)
-            static = _window(ep[f"{cam}.static_rgb"], start, F) if moving else np.repeat(video[:1], F, axis=0)
-            scene_depth = None
-            if f"{cam}.scene_depth_m" in ep:
-                depth = _resize(_window(ep[f"{cam}.scene_depth_m"], start, F), cfg.height, cfg.width, nearest=True)
-                scene_depth = encode_depth(depth)
-            clips.append({"name": f"{name}_{cam}_{start:05d}", "video": video,
-                          "static_rgb": _resize(static, cfg.height, cfg.width), "robot_rgb": streams.rgb,
-                          "eef_depth": encode_depth(streams.eef_depth_m), "scene_depth": scene_depth, "state": state,
-                          "text": str(ep.get("text", "")), "split": split_of(name, cfg.heldout_fraction),
-                          "episode": name})
+            static = _window(ep[f"{cam}.static_rgb"], start, F) if moving else rgb[start:start + 1]
+            scene_depth = _window(ep[f"{cam}.scene_depth_m"], start, F) if f"{cam}.scene_depth_m" in ep else None
+            conditions, state = model_conditions(robot, q, T_cam_base, camera, static, scene_depth,
+                                                 cfg.height, cfg.width, T_world_cam)
+            clips.append(dict(name=f"{name}_{cam}_{start:05d}",
+                              video=resize_frames(rgb[start:start + F], cfg.height, cfg.width),
+                              static_rgb=conditions["static_rgb"], robot_rgb=conditions["robot_rgb"],
+                              eef_depth=conditions["eef_depth"], scene_depth=conditions.get("scene_depth"),
+                              state=state, text=str(ep.get("text", "")),
+                              split=split_of(name, cfg.heldout_fraction), episode=name))
     return clips
 
 

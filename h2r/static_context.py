@@ -7,11 +7,11 @@ gets TSDF fusion rendered along its path (``render.tsdf``). The hand mask is the
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 from h2r.errors import H2RError
 from h2r.formats.hand_clip import HandClip
+from h2r.images import resize_frames
 from render import Camera
 from render.hand_mask import hand_mask_from_keypoints
 from render.static import clean_plate
@@ -31,12 +31,6 @@ def is_moving(T_world_cam: np.ndarray) -> bool:
     return bool(np.abs(delta[:, :3, :3] - np.eye(3)).max() > 1e-3 or np.abs(delta[:, :3, 3]).max() > MOVING_TOLERANCE_M)
 
 
-def _resize(frames: np.ndarray, size: tuple[int, int], interpolation: int) -> np.ndarray:
-    if frames.shape[1:3] == size:
-        return frames
-    return np.stack([cv2.resize(f, (size[1], size[0]), interpolation=interpolation) for f in frames])
-
-
 def static_context(clip: HandClip, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
     """``static_rgb (T or 1, H, W, 3)`` uint8 and ``scene_depth_m (T or 1, H, W)`` float32 at ``camera``'s size.
 
@@ -48,9 +42,9 @@ def static_context(clip: HandClip, camera: Camera) -> tuple[np.ndarray, np.ndarr
     hand_mask = clip.hand_mask if clip.hand_mask is not None else hand_mask_from_keypoints(clip.keypoints,
                                                                                           clip_camera(clip))
     size = camera.size
-    rgb = _resize(clip.rgb, size, cv2.INTER_AREA)
-    mask = _resize(hand_mask.astype(np.uint8), size, cv2.INTER_NEAREST).astype(bool)
-    depth = None if clip.depth is None else _resize(clip.depth, size, cv2.INTER_NEAREST)
+    rgb = resize_frames(clip.rgb, *size)
+    mask = resize_frames(hand_mask.astype(np.uint8), *size, nearest=True).astype(bool)
+    depth = None if clip.depth is None else resize_frames(clip.depth, *size, nearest=True)
     if is_moving(clip.T_world_cam):
         if depth is None:
             raise H2RError("a moving-camera clip needs depth for TSDF fusion of the static scene; "

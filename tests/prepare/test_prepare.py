@@ -10,7 +10,8 @@ import pytest
 
 from h2r.cli import main
 from h2r.io import save_npz
-from h2r.prepare import PrepareConfig, prepare_clips, state_vector
+from h2r.conditioning import state_vector
+from h2r.prepare import PrepareConfig, prepare_clips
 from h2r.robots import load_robot
 from h2r.sim.episode import EpisodeConfig, generate_episode
 from render.depth import FAR_M, NEAR_M, decode_depth
