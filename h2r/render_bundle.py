@@ -11,7 +11,7 @@ from h2r.errors import H2RError
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsBundle
 from h2r.formats.trajectory import Trajectory
-from h2r.robot_streams import render_robot_streams, segment_links
+from h2r.robot_streams import render_robot_streams, robot_parts, segment_links
 from h2r.robots import Robot, load_robot
 from h2r.static_context import clip_camera, is_moving, static_context
 
@@ -50,6 +50,7 @@ def render_bundle(trajectory: Trajectory, clip: HandClip, size: tuple[int, int] 
             on_frames(len(chunks[-1].rgb))
     static_rgb, scene_depth = static_context(clip, camera)
     meta = {"K": camera.K.tolist(), "fps": trajectory.fps, "robot": robot.name, "seg_links": segment_links(robot),
+            "seg_is_eef": [part.is_eef for part in robot_parts(robot)],
             "camera": "moving" if T_world_cam is not None else "fixed",
             "provenance": {"h2r_version": __version__, "scene_depth": "clip depth" if clip.depth is not None
                            else "none (clip has no depth)", "text": clip.text}}

@@ -9,7 +9,7 @@ Layout (written atomically: a temporary sibling directory renamed into place):
   (T, H, W) float32 metres, 0 = no robot / no end effector; ``robot_seg.npz`` (T, H, W) int16 index
   into ``meta["seg_links"]``, -1 = background;
 - ``meta.json``: ``K``, ``image_size`` [H, W], ``fps``, ``num_frames``, ``static_frames``, ``robot``,
-  ``seg_links``, ``depth_encoding`` (the ``render.depth`` range used for previews and models),
+  ``seg_links`` and ``seg_is_eef`` (per segmentation index), ``camera`` ("fixed" | "moving"), ``depth_encoding`` (the ``render.depth`` range used for previews and models),
   ``provenance`` (free-form: inputs, command, versions);
 - ``preview.mp4`` (H.264, for people): static | robot RGB | eef depth | scene depth, side by side.
 

@@ -117,12 +117,12 @@ def test_render_command_writes_a_bundle(robot, tmp_path, capsys) -> None:
     assert main(["render", str(tmp_path / "traj.npz"), "--clip", EXAMPLE_CLIP, "-o", str(out), "--size", "60x104"]) == 0
     meta = json.loads((out / "meta.json").read_text())
     assert meta["image_size"] == [60, 104] and meta["robot"] == "panda_inspire" and meta["num_frames"] == clip.num_frames
+    assert len(meta["seg_is_eef"]) == len(meta["seg_links"]) and meta["camera"] == "fixed"
     assert (out / "preview.mp4").stat().st_size > 1000
     bundle = load_streams(out)
     assert bundle.static_rgb.shape == (clip.num_frames, 60, 104, 3) and bundle.robot_seg.dtype == np.int16
     assert bundle.robot_rgb.any() and bundle.scene_depth.min() > 0
-    assert np.array_equal(bundle.eef_depth > 0, np.isin(bundle.robot_seg, [i for i, g in enumerate(
-        robot.visual_geometries()) if g.is_eef]))
+    assert np.array_equal(bundle.eef_depth > 0, np.isin(bundle.robot_seg, np.flatnonzero(meta["seg_is_eef"])))
     # An existing output is refused without --overwrite, before any rendering.
     assert main(["render", str(tmp_path / "traj.npz"), "--clip", EXAMPLE_CLIP, "-o", str(out)]) == 2
     assert "--overwrite" in capsys.readouterr().err
