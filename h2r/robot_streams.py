@@ -1,7 +1,8 @@
 """Robot streams from a trajectory: a registry ``Robot`` + ``q (T, nq)`` + camera → ``RobotStreams``.
 
-The robot's visual meshes are simplified once (sub-pixel tolerance, see ``render.mesh.simplify``) and
-cached on disk under the h2r cache (``render-meshes``), keyed by the assembled URDF; the uploaded GPU
+The robot's visual meshes are simplified once (99% of the surface within 2 mm for arm links and 0.5 mm
+for the hand or gripper, see ``render.mesh.simplify``; measured against ray casting of the original
+meshes at 480x832: about 1% of robot pixels change, median depth change 0.6 mm) and cached on disk under the h2r cache (``render-meshes``), keyed by the assembled URDF; the uploaded GPU
 (or llvmpipe) buffers are kept per robot and image size for the life of the process.
 """
 
@@ -16,9 +17,9 @@ from h2r.errors import H2RError
 from h2r.io import load_npz, save_npz
 from h2r.robots import Robot
 from h2r.robots.meshes import cache_dir, digest
-from render import Camera, MeshPart, Rasterizer, RobotStreams, part_from_trimesh, simplify
+from render import Camera, MeshPart, Rasterizer, RenderError, RobotStreams, part_from_trimesh, simplify
 
-SIMPLIFY_TOLERANCE_M = 2e-3  # arm links, p99 surface deviation: 0.7% of robot pixels change at 1.5 m, 480x832
+SIMPLIFY_TOLERANCE_M = 2e-3  # arm links, p99 surface deviation
 EEF_SIMPLIFY_TOLERANCE_M = 0.5e-3  # the hand or gripper, where contact happens (and meshes are small)
 _CACHE_VERSION = 3
 
@@ -42,7 +43,7 @@ def _robot_parts(robot: Robot, tolerance_m: float) -> tuple[MeshPart, ...]:
     if path.is_file():
         try:
             return _load_cached(path)
-        except (H2RError, KeyError, ValueError):
+        except (H2RError, RenderError, KeyError, ValueError):
             path.unlink(missing_ok=True)  # a stale or damaged cache entry: rebuild it
     parts = tuple(simplify(part_from_trimesh(g.mesh, g.link, g.is_eef, g.placement),
                            min(tolerance_m, EEF_SIMPLIFY_TOLERANCE_M) if g.is_eef else tolerance_m)
