@@ -21,10 +21,17 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
-from worldmodel.config import ModelConfig, TrainConfig, model_config_from_dict, to_dict, train_config_from_dict
+from worldmodel.config import (
+    ModelConfig,
+    TrainConfig,
+    model_config_from_dict,
+    to_dict,
+    train_config_from_dict,
+)
 from worldmodel.errors import WorldModelError
 from worldmodel.layouts import Layout, check_streams, get_layout
 
@@ -43,22 +50,32 @@ def build_model(config: ModelConfig) -> nn.Module:
     return WanWorldModel(config)
 
 
+def trained_names(model: nn.Module) -> set[str]:
+    """Names of the parameters a checkpoint stores: all of them, or the ones the model trains
+    (``model.trained_parameter_names()``, e.g. the Wan adapter's patch embedding and LoRA)."""
+    getter = getattr(model, "trained_parameter_names", None)
+    return set(getter()) if getter else {name for name, _ in model.named_parameters()}
+
+
 def trained_state_dict(model: nn.Module) -> dict[str, torch.Tensor]:
-    """The weights a checkpoint stores for ``model`` (all of them, or the Wan adapter's trainables)."""
-    getter = getattr(model, "trained_state_dict", None)
-    state = getter() if getter else model.state_dict()
-    return {k: v.detach().cpu().contiguous() for k, v in state.items()}
+    """The tensors a checkpoint stores for ``model`` (an unsharded module)."""
+    names = trained_names(model)
+    return {k: v.detach().cpu().contiguous() for k, v in model.named_parameters() if k in names}
 
 
 def save_checkpoint(directory: str | os.PathLike, model: nn.Module, train_config: TrainConfig, step: int,
                     code_version: str, train_state: dict[str, torch.Tensor] | None = None,
-                    optimizer_meta: dict[str, Any] | None = None) -> Path:
-    """Write a checkpoint directory atomically (replacing an existing one) and return its path."""
+                    optimizer_meta: dict[str, Any] | None = None,
+                    weights: dict[str, torch.Tensor] | None = None) -> Path:
+    """Write a checkpoint directory atomically (replacing an existing one) and return its path.
+
+    ``weights`` (already gathered, e.g. from a sharded model) replaces ``trained_state_dict(model)``.
+    """
     directory = Path(directory)
     directory.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".tmp", dir=directory.parent))
     try:
-        save_file(trained_state_dict(model), str(tmp / "model.safetensors"))
+        save_file(trained_state_dict(model) if weights is None else weights, str(tmp / "model.safetensors"))
         meta = {"format": FORMAT_VERSION, "model": to_dict(model.config), "layout": model.config.layout,
                 "train": to_dict(train_config), "code_version": code_version, "step": step}
         (tmp / "config.json").write_text(json.dumps(meta, indent=2) + "\n")
@@ -111,19 +128,19 @@ def read_weights(path: Path) -> dict[str, torch.Tensor]:
     """Tensors of a safetensors file, with a one-line error for anything else."""
     try:
         return load_file(str(path))
-    except Exception as exc:  # safetensors raises its own error types for corrupt or foreign files
+    except (SafetensorError, OSError, ValueError) as exc:
         raise WorldModelError(f"{path}: not a readable safetensors file ({type(exc).__name__}); "
                               "re-save the checkpoint with `h2r train`") from None
 
 
 def load_trained_state(model: nn.Module, state: dict[str, torch.Tensor], source: Path) -> None:
     """Load stored weights, with a one-line error when they do not fit the model."""
-    loader = getattr(model, "load_trained_state_dict", None)
+    missing = sorted(trained_names(model) - set(state))
+    unexpected = sorted(set(state) - trained_names(model))
     try:
-        if loader:
-            loader(state)
-        else:
-            model.load_state_dict(state, strict=True)
+        if missing or unexpected:
+            raise RuntimeError(f"missing {missing[:2]}, unexpected {unexpected[:2]}")
+        model.load_state_dict(state, strict=False)
     except RuntimeError as exc:
         first = str(exc).strip().splitlines()[0]
         raise WorldModelError(f"{source}: weights do not fit the model its config.json describes ({first})") from None

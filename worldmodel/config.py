@@ -7,7 +7,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 from worldmodel.errors import WorldModelError
 from worldmodel.layouts import DEFAULT_LAYOUT, get_layout
@@ -67,14 +67,14 @@ class WanModelConfig:
             raise WorldModelError(f"frames {self.frames} must be 4k+1 for the Wan VAE (e.g. 81, 49, 17)")
 
 
-ModelConfig = Union[TinyModelConfig, WanModelConfig]
+ModelConfig = TinyModelConfig | WanModelConfig
 
 
 @dataclass(frozen=True)
 class TrainConfig:
     """Optimisation, logging and checkpointing settings."""
 
-    steps: int = 1500
+    steps: int = 3000
     batch_size: int = 4       # per process
     lr: float = 5e-4
     warmup_steps: int = 100
@@ -104,8 +104,8 @@ class RunConfig:
 
 
 PRESETS: dict[str, RunConfig] = {
-    # 1.9M parameters; 1500 steps of batch 4 at 17x64x112 take about 1 h on 2 CPU cores
-    # (benchmarks/worldmodel_speed.py measures the step time).
+    # 1.9M parameters; 3000 steps of batch 4 at 17x64x112 take about 50 min on 2 otherwise idle CPU
+    # cores (0.93 s/step measured by benchmarks/worldmodel_speed.py), plus evaluation and samples.
     "tiny": RunConfig(TinyModelConfig(), TrainConfig()),
     "wan14b": RunConfig(
         WanModelConfig(),

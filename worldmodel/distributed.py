@@ -8,8 +8,12 @@ from typing import Any
 import torch
 import torch.distributed as dist
 from torch import nn
-from torch.distributed.checkpoint.state_dict import (StateDictOptions, get_optimizer_state_dict,
-                                                     set_model_state_dict, set_optimizer_state_dict)
+from torch.distributed.checkpoint.state_dict import (
+    StateDictOptions,
+    get_optimizer_state_dict,
+    set_model_state_dict,
+    set_optimizer_state_dict,
+)
 
 _FULL = StateDictOptions(full_state_dict=True, cpu_offload=True)
 
@@ -48,6 +52,11 @@ def mean(value: torch.Tensor) -> float:
         dist.all_reduce(value)
         value /= dist.get_world_size()
     return float(value)
+
+
+def local_float(value: torch.Tensor) -> float:
+    """A Python float of a scalar tensor, gathering it first when FSDP made it a DTensor."""
+    return float(value.full_tensor() if hasattr(value, "full_tensor") else value)
 
 
 def barrier() -> None:

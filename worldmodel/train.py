@@ -19,17 +19,27 @@ from typing import Any
 
 import numpy as np
 import torch
-import torch.distributed as dist
 import torch.nn.functional as F
 from safetensors.torch import load_file
 from torch import nn
 
 from worldmodel import distributed
-from worldmodel.checkpoint import CHECKPOINT_DIR, build_model, load_trained_state, read_meta, save_checkpoint
+from worldmodel.checkpoint import (
+    CHECKPOINT_DIR,
+    build_model,
+    load_trained_state,
+    read_meta,
+    save_checkpoint,
+)
 from worldmodel.config import RunConfig, TrainConfig, replace, resolution_shift
 from worldmodel.data import ClipDataset, to_uint8
 from worldmodel.errors import WorldModelError
-from worldmodel.flow import euler_sample, noisy_and_target, sample_training_sigma, sampling_sigmas
+from worldmodel.flow import (
+    euler_sample,
+    noisy_and_target,
+    sample_training_sigma,
+    sampling_sigmas,
+)
 from worldmodel.layouts import get_layout
 
 METRICS_FILE = "metrics.jsonl"
@@ -57,23 +67,26 @@ def sample_generator(seed: int, index: int) -> torch.Generator:
     return torch.Generator().manual_seed((seed * 1_000_003 + index) % (1 << 63))
 
 
-def make_batch(dataset: ClipDataset, indices: list[int], frames: int, cfg: TrainConfig,
-               train: bool) -> dict[str, Any]:
-    """Load and crop the samples with global indices ``indices``; attach their generators."""
+def make_batch(dataset: ClipDataset, samples: list[tuple[int, int]], frames: int, seed: int,
+               random_crop: bool) -> dict[str, Any]:
+    """Load and crop ``(sample key, clip index)`` pairs; attach each sample's generator."""
     videos, streams, states, gens = [], [], [], []
-    n = len(dataset)
-    for k in indices:
-        gen = sample_generator(cfg.seed, k)
-        clip_index = int(_permutation(cfg.seed, k // n, n)[k % n]) if train else k % n
+    for key, clip_index in samples:
+        gen = sample_generator(seed, key)
         item = dataset[clip_index]
         t_total = item["video"].shape[1]
-        start = int(torch.randint(t_total - frames + 1, (), generator=gen)) if train else 0
+        start = int(torch.randint(t_total - frames + 1, (), generator=gen)) if random_crop else 0
         videos.append(item["video"][:, start:start + frames])
         streams.append(item["streams"][:, start:start + frames])
         states.append(item["state"][start:start + frames])
         gens.append(gen)
     return {"video": torch.stack(videos), "streams": torch.stack(streams), "state": torch.stack(states),
             "generators": gens}
+
+
+def training_samples(seed: int, first: int, count: int, n_clips: int) -> list[tuple[int, int]]:
+    """Global sample indices ``first .. first+count-1`` and their clips: a fresh permutation per epoch."""
+    return [(k, int(_permutation(seed, k // n_clips, n_clips)[k % n_clips])) for k in range(first, first + count)]
 
 
 def _permutation(seed: int, epoch: int, n: int) -> torch.Tensor:
@@ -128,11 +141,11 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
     torch.manual_seed(cfg.seed)
     core = build_model(model_cfg).to(device)
     core.grad_checkpointing = cfg.grad_checkpointing
-    trainable = [p for p in core.parameters() if p.requires_grad]
     ema = EMA(core, cfg.ema_decay) if cfg.ema_decay > 0 else None
     if ema is not None and cfg.fsdp and world > 1:
         raise WorldModelError("EMA is not supported with FSDP; set train.ema_decay: 0 for sharded runs")
     model = distributed.wrap(core, cfg.fsdp, world, device)
+    trainable = [p for p in core.parameters() if p.requires_grad]  # after wrapping: FSDP2 swaps them
     optimizer = torch.optim.AdamW(trainable, lr=cfg.lr, betas=cfg.betas, weight_decay=cfg.weight_decay)
     start = _restore(out_dir, core, model, optimizer, ema) if resume else 0
     if rank == 0:
@@ -144,7 +157,8 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
         for group in optimizer.param_groups:
             group["lr"] = lr_at(step, cfg)
         first = step * global_batch + rank * cfg.batch_size
-        batch = make_batch(train_set, list(range(first, first + cfg.batch_size)), model_cfg.frames, cfg, True)
+        batch = make_batch(train_set, training_samples(cfg.seed, first, cfg.batch_size, len(train_set)),
+                           model_cfg.frames, cfg.seed, random_crop=True)
         loss = flow_loss(model, core, batch, cfg, shift, device, cfg.cond_dropout)
         optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -154,7 +168,7 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
             ema.update(core, step)
         done = step + 1
         record: dict[str, Any] = {"step": done, "loss": distributed.mean(loss.detach()),
-                                  "lr": optimizer.param_groups[0]["lr"], "grad_norm": float(grad_norm)}
+                                  "lr": optimizer.param_groups[0]["lr"], "grad_norm": distributed.local_float(grad_norm)}
         if heldout is not None and (done % cfg.eval_every == 0 or done == cfg.steps):
             record["heldout_loss"] = heldout_loss(ema.model if ema else model, core, heldout, model_cfg.frames,
                                                   cfg, shift, device)
@@ -177,7 +191,12 @@ def _fit_to_data(model_cfg: Any, data: ClipDataset) -> Any:
         raise WorldModelError(f"clips are {t}x{h}x{w} (frames x height x width) but the model expects at least "
                               f"{model_cfg.frames}x{model_cfg.height}x{model_cfg.width}; prepare clips at "
                               "that size or set model height/width/frames in a config file")
-    return replace(model_cfg, state_dim=data.state_dim) if get_layout(model_cfg.layout).uses_state else model_cfg
+    if not get_layout(model_cfg.layout).uses_state:
+        return model_cfg
+    if data.state_dim == 0:
+        raise WorldModelError("layout 'state' needs clips with a (T, D > 0) state array; "
+                              "prepare them with `h2r prepare` or pick --layout mesh_depth")
+    return replace(model_cfg, state_dim=data.state_dim)
 
 
 def _optional_split(root: str | os.PathLike, split: str, layout: Any) -> ClipDataset | None:
@@ -197,16 +216,16 @@ def heldout_loss(model: nn.Module, core: nn.Module, data: ClipDataset, frames: i
     model.eval()
     losses = []
     for start in range(0, len(data), cfg.batch_size):
-        indices = [_HELDOUT_KEY + i for i in range(start, min(len(data), start + cfg.batch_size))]
-        batch = make_batch(data, indices, frames, cfg, train=False)
-        losses.append(float(flow_loss(model, core, batch, cfg, shift, device, 0.0)) * len(indices))
+        samples = [(_HELDOUT_KEY + i, i) for i in range(start, min(len(data), start + cfg.batch_size))]
+        batch = make_batch(data, samples, frames, cfg.seed, random_crop=False)
+        losses.append(float(flow_loss(model, core, batch, cfg, shift, device, 0.0)) * len(samples))
     model.train(was_training)
     return sum(losses) / len(data)
 
 
 def _sample_preview(model: nn.Module, core: nn.Module, data: ClipDataset, cfg: TrainConfig, shift: float,
                     device: torch.device, step: int, report: Callable | None) -> None:
-    batch = make_batch(data, [_HELDOUT_KEY], core.config.frames, cfg, train=False)
+    batch = make_batch(data, [(_HELDOUT_KEY, 0)], core.config.frames, cfg.seed, random_crop=False)
     z0, cond = core.encode(batch["video"].to(device), batch["streams"].to(device))
     noise = torch.randn(z0.shape, generator=torch.Generator().manual_seed(cfg.seed)).to(device, z0.dtype)
     was_training = model.training
@@ -237,7 +256,7 @@ def _save(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.opt
     if rank == 0:
         state = {**{f"model/{k}": v for k, v in weights.items()}, **opt_tensors}
         save_checkpoint(out_dir / CHECKPOINT_DIR, ema.model if ema else core, cfg, step, code_version,
-                        state, opt_meta)
+                        state, opt_meta, weights=None if ema else weights)
     distributed.barrier()
 
 

@@ -156,25 +156,9 @@ class WanWorldModel(nn.Module):
                                encoder_hidden_states_image=image, return_dict=False)[0]
         return out.float()
 
-    # -- what a checkpoint stores -------------------------------------------------------------------
-    def trained_state_dict(self) -> dict[str, torch.Tensor]:
-        """The widened patch embedding and the LoRA weights (``lora/<peft key>``)."""
-        from peft import get_peft_model_state_dict
-
-        state = {f"patch_embedding.{k}": v for k, v in self.transformer.patch_embedding.state_dict().items()}
-        state.update({f"lora/{k}": v for k, v in get_peft_model_state_dict(self.transformer).items()})
-        return state
-
-    def load_trained_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        from peft import set_peft_model_state_dict
-
-        embed = {k[len("patch_embedding."):]: v for k, v in state.items() if k.startswith("patch_embedding.")}
-        lora = {k[len("lora/"):]: v for k, v in state.items() if k.startswith("lora/")}
-        self.transformer.patch_embedding.load_state_dict(embed, strict=True)
-        result = set_peft_model_state_dict(self.transformer, lora)
-        unexpected = getattr(result, "unexpected_keys", [])
-        if unexpected or not lora:
-            raise RuntimeError(f"LoRA weights do not match the adapter (unexpected: {unexpected[:3]})")
+    def trained_parameter_names(self) -> list[str]:
+        """What a checkpoint stores: the widened patch embedding and the LoRA weights."""
+        return [name for name, p in self.named_parameters() if "lora_" in name or ".patch_embedding." in name]
 
 
 def _load_base(diffusers: Any, config: WanModelConfig) -> tuple[nn.Module, nn.Module]:

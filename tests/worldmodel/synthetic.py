@@ -37,7 +37,7 @@ def push_clip(frames: int, height: int, width: int, row: int, speed: float, size
     static = bg.copy()
     static[object_row:object_row + size, object_x0:object_x0 + size] = OBJECT_COLOUR
     for t in range(frames):
-        rx = int(round(robot_x0 + speed * t))
+        rx = round(robot_x0 + speed * t)
         ox = max(object_x0, rx + size) if contact else object_x0  # pushed once the robot touches it
         video[t, object_row:object_row + size, ox:ox + size] = OBJECT_COLOUR
         video[t, row:row + size, rx:rx + size] = ROBOT_COLOUR

@@ -7,15 +7,20 @@ import json
 import numpy as np
 import pytest
 import torch
-
 from synthetic import push_clip
-from worldmodel.checkpoint import check_checkpoint_streams, load_checkpoint, save_checkpoint
+
+from worldmodel.checkpoint import (
+    check_checkpoint_streams,
+    load_checkpoint,
+    save_checkpoint,
+)
 from worldmodel.config import TinyModelConfig, TrainConfig
 from worldmodel.errors import WorldModelError
 from worldmodel.model import VideoDiT
 from worldmodel.sample import generate
 
-SMALL = dict(frames=4, height=16, width=16, patch_hw=4, dim=32, depth=1, heads=2, shift_ref_hw=(16, 16))
+SMALL = {"frames": 4, "height": 16, "width": 16, "patch_hw": 4, "dim": 32, "depth": 1, "heads": 2,
+         "shift_ref_hw": (16, 16)}
 
 
 def randomised(layout: str, **changes) -> VideoDiT:

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from synthetic import push_clip
 
 from h2r.cli import main
 from h2r.formats.streams import StreamsBundle, save_streams
 from h2r.formats.video import read_mp4
-from synthetic import push_clip
 from worldmodel.checkpoint import save_checkpoint
 from worldmodel.config import TinyModelConfig, TrainConfig
 from worldmodel.model import VideoDiT

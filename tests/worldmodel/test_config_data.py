@@ -7,9 +7,15 @@ import json
 import numpy as np
 import pytest
 import torch
-
 from synthetic import push_clip
-from worldmodel.config import PRESETS, TinyModelConfig, load_run_config, to_dict, model_config_from_dict
+
+from worldmodel.config import (
+    PRESETS,
+    TinyModelConfig,
+    load_run_config,
+    model_config_from_dict,
+    to_dict,
+)
 from worldmodel.data import ClipDataset, load_clip, save_clip
 from worldmodel.errors import WorldModelError
 from worldmodel.layouts import LAYOUTS, get_layout

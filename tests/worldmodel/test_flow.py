@@ -8,7 +8,13 @@ import pytest
 import torch
 
 from worldmodel.config import TrainConfig
-from worldmodel.flow import euler_sample, noisy_and_target, sample_training_sigma, sampling_sigmas, shift_sigma
+from worldmodel.flow import (
+    euler_sample,
+    noisy_and_target,
+    sample_training_sigma,
+    sampling_sigmas,
+    shift_sigma,
+)
 from worldmodel.train import lr_at
 
 

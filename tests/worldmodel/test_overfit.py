@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 import torch
-
 from synthetic import push_clip, write_clips
+
 from worldmodel.checkpoint import load_checkpoint
 from worldmodel.config import RunConfig, TinyModelConfig, TrainConfig
 from worldmodel.data import load_clip

@@ -11,7 +11,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from synthetic import write_clips
 
 CONFIG = {"preset": "tiny",
@@ -50,10 +49,10 @@ def test_kill_and_resume_reproduces_losses(tmp_path):
     interrupted.wait()
     killed_at = max(metrics(tmp_path / "interrupted"))
     assert killed_at < CONFIG["train"]["steps"]
-    out, err = full.communicate(timeout=240)
+    _, err = full.communicate(timeout=240)
     assert full.returncode == 0, err
     resumed = h2r_train(clips, config, tmp_path / "interrupted", "--resume")
-    out, err = resumed.communicate(timeout=240)
+    _, err = resumed.communicate(timeout=240)
     assert resumed.returncode == 0, err
     expected, got = metrics(tmp_path / "full"), metrics(tmp_path / "interrupted")
     assert sorted(got) == sorted(expected) == list(range(1, 25))

@@ -9,11 +9,16 @@ import torch
 pytest.importorskip("diffusers")
 pytest.importorskip("peft")
 
-from diffusers import FlowMatchEulerDiscreteScheduler, WanTransformer3DModel  # noqa: E402
+from diffusers import FlowMatchEulerDiscreteScheduler, WanTransformer3DModel
 
-from worldmodel.checkpoint import load_checkpoint, save_checkpoint  # noqa: E402
-from worldmodel.config import TrainConfig, WanModelConfig  # noqa: E402
-from worldmodel.wan import WAN_I2V_14B, WanWorldModel, distilled_sigmas, widen_patch_embedding  # noqa: E402
+from worldmodel.checkpoint import load_checkpoint, save_checkpoint
+from worldmodel.config import TrainConfig, WanModelConfig
+from worldmodel.wan import (
+    WAN_I2V_14B,
+    WanWorldModel,
+    distilled_sigmas,
+    widen_patch_embedding,
+)
 
 TINY_TRANSFORMER = {"num_attention_heads": 2, "attention_head_dim": 12, "text_dim": 16, "ffn_dim": 32,
                     "num_layers": 2, "image_dim": 4, "added_kv_proj_dim": 24, "rope_max_seq_len": 32}
