@@ -17,6 +17,7 @@ import numpy as np
 from h2r.errors import H2RError
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.trajectory import Trajectory
+from h2r.formats.video import write_mp4
 from h2r.io import atomic_file
 from h2r.robot_streams import camera_poses_of_base
 from h2r.robots import Robot
@@ -78,7 +79,4 @@ def write_preview(path: str | os.PathLike, clip: HandClip, trajectory: Trajector
         with atomic_file(path) as tmp:
             imageio.imwrite(tmp, strip, format="png")
         return
-    with atomic_file(path) as tmp:
-        with imageio.get_writer(tmp, format="FFMPEG", fps=clip.fps, codec="libx264", macro_block_size=1) as writer:
-            for t in range(T):
-                writer.append_data(draw_frame(clip, trajectory, robot, t, T_cam_base[t]))
+    write_mp4(path, (draw_frame(clip, trajectory, robot, t, T_cam_base[t]) for t in range(T)), clip.fps)

@@ -25,10 +25,10 @@ from pathlib import Path
 from typing import Any
 
 import cv2
-import imageio.v2 as imageio
 import numpy as np
 
 from h2r.errors import H2RError
+from h2r.formats.video import even_size, write_mp4
 from h2r.io import atomic_dir, load_npz, save_json, save_npz
 from render.depth import FAR_M, NEAR_M, encode_depth
 
@@ -125,11 +125,11 @@ def write_preview(path: str | os.PathLike, bundle: StreamsBundle, fps: float) ->
     """An H.264 mp4 of static | robot RGB | eef depth | scene depth (depth in the turbo colour map)."""
     T, H, W = bundle.robot_depth.shape
     scale = min(1.0, PREVIEW_MAX_WIDTH / W)
-    h, w = 2 * round(H * scale / 2), 2 * round(W * scale / 2)  # H.264 wants even sizes
-    with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=1,
-                            ffmpeg_log_level="error") as writer:
-        for t in range(T):
-            panels = [bundle.static_rgb[min(t, len(bundle.static_rgb) - 1)], bundle.robot_rgb[t],
-                      _depth_panel(bundle.eef_depth[t]),
-                      _depth_panel(bundle.scene_depth[min(t, len(bundle.scene_depth) - 1)])]
-            writer.append_data(np.hstack([cv2.resize(p, (w, h), interpolation=cv2.INTER_AREA) for p in panels]))
+    h, w = even_size(H * scale, W * scale)
+
+    def frame(t: int) -> np.ndarray:
+        panels = [bundle.static_rgb[min(t, len(bundle.static_rgb) - 1)], bundle.robot_rgb[t],
+                  _depth_panel(bundle.eef_depth[t]), _depth_panel(bundle.scene_depth[min(t, len(bundle.scene_depth) - 1)])]
+        return np.hstack([cv2.resize(p, (w, h), interpolation=cv2.INTER_AREA) for p in panels])
+
+    write_mp4(path, (frame(t) for t in range(T)), fps)

@@ -10,11 +10,11 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import imageio.v2 as imageio
 import numpy as np
 
 from h2r.errors import H2RError
-from h2r.io import atomic_file, load_npz, save_json, save_npz
+from h2r.formats.video import write_mp4
+from h2r.io import load_npz, save_json, save_npz
 from h2r.robots import load_robot
 from h2r.sim.episode import EpisodeConfig, generate_episode
 
@@ -28,9 +28,7 @@ def episode_name(index: int) -> str:
 def save_preview(path: Path, arrays: dict[str, Any]) -> None:
     """An H.264 mp4 of all cameras side by side (for people; the npz is the data)."""
     frames = np.concatenate([arrays[f"{c}.rgb"] for c in arrays["cameras"]], axis=2)
-    with atomic_file(path, ".mp4") as tmp:
-        imageio.mimwrite(tmp, list(frames), fps=float(arrays["fps"]), codec="libx264", macro_block_size=1,
-                         format="FFMPEG")
+    write_mp4(path, frames, float(arrays["fps"]))
 
 
 def load_episode(path: str | os.PathLike) -> dict[str, np.ndarray]:
