@@ -1,15 +1,18 @@
 """World-model speed: tiny-config training steps/s and peak memory on this CPU, sampling time for one
 clip, and the Wan2.1-Fun-14B-InP adapter's parameter count and estimated memory at 81x480x832.
 
-    python benchmarks/worldmodel_speed.py [--threads 2] [--steps 5]
+    python benchmarks/worldmodel_speed.py [--threads 1 2] [--steps 5]
 
-Prints a table and writes benchmarks/results/worldmodel_speed.json.
+Prints a table (one column per torch thread count, and their ratio) and writes
+benchmarks/results/worldmodel_speed.json with the machine's load average, since a shared CPU
+changes these numbers several-fold.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import resource
 import time
@@ -17,8 +20,7 @@ from pathlib import Path
 
 import torch
 
-from worldmodel.config import PRESETS, TrainConfig
-from worldmodel.flow import sample_training_sigma
+from worldmodel.config import PRESETS
 from worldmodel.layouts import get_layout
 from worldmodel.model import VideoDiT
 from worldmodel.sample import generate
@@ -75,7 +77,12 @@ def wan_estimate(frames: int = 81, height: int = 480, width: int = 832, streams:
     try:
         from diffusers import WanTransformer3DModel
 
-        from worldmodel.wan import LATENT_CHANNELS, WAN_I2V_14B, add_lora, widen_patch_embedding
+        from worldmodel.wan import (
+            LATENT_CHANNELS,
+            WAN_I2V_14B,
+            add_lora,
+            widen_patch_embedding,
+        )
     except ImportError:
         return {"skipped": "diffusers/peft not installed"}
     with torch.device("meta"):
@@ -104,29 +111,37 @@ def wan_estimate(frames: int = 81, height: int = 480, width: int = 832, streams:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--steps", type=int, default=5, help="timed training steps")
     parser.add_argument("--sample-steps", type=int, default=20)
     args = parser.parse_args()
-    torch.set_num_threads(args.threads)
-    train = tiny_training(args.steps)
-    model = train.pop("model")
-    sample = tiny_sampling(model, args.sample_steps)
+    load_before = os.getloadavg()
+    trains, samples = {}, {}
+    for threads in args.threads:
+        torch.set_num_threads(threads)
+        trains[threads] = tiny_training(args.steps)
+        samples[threads] = tiny_sampling(trains[threads].pop("model"), args.sample_steps)
     wan = wan_estimate()
-    result = {"machine": f"{platform.processor() or platform.machine()}, {args.threads} torch threads",
-              "torch": torch.__version__, "tiny_train": train, "tiny_sample": sample, "wan14b": wan}
-    print(f"{'quantity':44s} {'value':>14s}")
-    print(f"{'tiny params':44s} {train['params']:>14,d}")
-    print(f"{'tiny train step (batch 4, 17x64x112) [s]':44s} {train['median_step_s']:>14.2f}")
-    print(f"{'tiny steps/s':44s} {train['steps_per_s']:>14.3f}")
-    print(f"{'tiny preset steps / steps in 1 h':44s} {train['preset_steps'] / train['steps_per_hour']:>14.2f}")
-    print(f"{'tiny peak RSS [MiB]':44s} {train['peak_rss_mib']:>14.0f}")
-    print(f"{'tiny sample one clip, 20 steps [s]':44s} {sample['sample_clip_s']:>14.2f}")
+    result = {"machine": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(),
+              "load_average_1_5_15": {"before": load_before, "after": os.getloadavg()},
+              "torch": torch.__version__, "tiny_train": trains, "tiny_sample": samples, "wan14b": wan}
+    first, last = args.threads[0], args.threads[-1]
+    print(f"{'quantity':40s}" + "".join(f"{f'{t} thread(s)':>14s}" for t in args.threads)
+          + f"{f'ratio {first}/{last}':>14s}")
+    rows = [("tiny train step, batch 4, 17x64x112 [s]", lambda t: trains[t]["median_step_s"]),
+            ("tiny steps/s", lambda t: trains[t]["steps_per_s"]),
+            ("tiny preset steps [h]", lambda t: trains[t]["preset_hours"]),
+            ("tiny sample one clip, 20 steps [s]", lambda t: samples[t]["sample_clip_s"])]
+    for label, value in rows:
+        print(f"{label:40s}" + "".join(f"{value(t):>14.3f}" for t in args.threads) + f"{value(first) / value(last):>14.2f}")
+    print(f"{'tiny params':40s}{trains[first]['params']:>14,d}")
+    print(f"{'peak RSS after all runs [MiB]':40s}{peak_rss_mib():>14.0f}")
+    print(f"{'load average before / after':40s}{load_before[0]:>14.1f}{os.getloadavg()[0]:>14.1f}")
     if "adapter_params" in wan:
-        print(f"{'wan14b params (adapter total)':44s} {wan['adapter_params']:>14,d}")
-        print(f"{'wan14b trainable (patch embed + LoRA)':44s} {wan['trainable_params']:>14,d}")
-        print(f"{'wan14b train memory estimate [GB]':44s} {wan['train_memory_gb_estimate']:>14.1f}")
-        print(f"{'wan14b 4-step sampling memory estimate [GB]':44s} {wan['sample_memory_gb_estimate']:>14.1f}")
+        print(f"{'wan14b params (adapter total)':40s}{wan['adapter_params']:>14,d}")
+        print(f"{'wan14b trainable (patch embed + LoRA)':40s}{wan['trainable_params']:>14,d}")
+        print(f"{'wan14b train memory estimate [GB]':40s}{wan['train_memory_gb_estimate']:>14.1f}")
+        print(f"{'wan14b 4-step sampling memory est. [GB]':40s}{wan['sample_memory_gb_estimate']:>14.1f}")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(result, indent=2) + "\n")
 

@@ -81,6 +81,7 @@ def _draw_curves(series: list[tuple[np.ndarray, tuple[int, int, int]]], height: 
         u = margin + (data[:, 0] - x0) / (x1 - x0) * (width - 1.5 * margin)
         v = height - margin - (np.log10(np.maximum(data[:, 1], 1e-8)) - y0) / (y1 - y0) * (height - 1.5 * margin)
         cv2.polylines(image, [np.stack([u, v], 1).astype(np.int32)], False, colour, 2)
-    cv2.putText(image, f"loss {10 ** y0:.3g} .. {10 ** y1:.3g}, step {x0:.0f} .. {x1:.0f}", (margin, height - 12),
-                cv2.FONT_HERSHEY_SIMPLEX, 0.45, (0, 0, 0), 1)
+    cv2.putText(image, f"log loss {10 ** y0:.3g} .. {10 ** y1:.3g}, step {x0:.0f} .. {x1:.0f}; "
+                "orange train, blue held-out", (margin // 2, height - 12), cv2.FONT_HERSHEY_SIMPLEX, 0.42,
+                (0, 0, 0), 1)
     return image
