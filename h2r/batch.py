@@ -1,0 +1,238 @@
+"""Batch conversion: discover clips, convert each into its own folder, record every result in a manifest.
+
+``OUT_DIR/<clip id>/`` holds what ``h2r convert`` writes (atomically), and ``OUT_DIR/manifest.jsonl``
+one JSON line per finished clip (appended with one ``write``; the last line of a clip wins): ``clip_id``,
+``input``, ``status`` (``done`` | ``failed``), ``error`` (one line or null), ``timings_s`` (the stages'
+and ``total``), ``output`` (the clip folder, relative to ``OUT_DIR``). A rerun skips clips whose folder
+verifies (`verify_clip`), so a killed batch resumes where it stopped.
+
+Engines: ``local`` (a ``spawn`` process pool: EGL rendering hangs in forked children) and ``ray``. Both
+run `convert_job` per clip; the world-model stage runs per clip inside its worker.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import shutil
+import time
+import zipfile
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from h2r.datasets.dexycb import is_dexycb_camera_dir
+from h2r.datasets.ho3d import is_ho3d_sequence_dir
+from h2r.datasets.video import VIDEO_SUFFIXES
+from h2r.errors import H2RError
+from h2r.formats.streams import STREAMS
+from h2r.pipeline import ConvertConfig, default_model_path
+
+ENGINES = ("local", "ray")
+MANIFEST = "manifest.jsonl"
+CLIP_SUFFIXES = (".npz", *VIDEO_SUFFIXES)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One clip to convert: its id (the output folder name) and its input path."""
+
+    clip_id: str
+    input: str
+
+
+@dataclass(frozen=True)
+class BatchSummary:
+    """What a batch did: counts of converted, skipped (already done) and failed clips."""
+
+    done: int
+    skipped: int
+    failed: int
+    out_dir: Path
+
+
+def _clip_id(path: Path, root: Path) -> str:
+    rel = path.relative_to(root) if path != root else Path(path.name)
+    parts = [*rel.parent.parts, rel.stem if path.is_file() else rel.name]
+    return "__".join(p for p in parts if p not in ("", "."))
+
+
+def _jobs_in_dir(folder: Path) -> list[Job]:
+    if is_dexycb_camera_dir(folder) or is_ho3d_sequence_dir(folder):
+        return [Job(_clip_id(folder, folder.parent.parent), str(folder))]
+    cameras = sorted(c for meta in folder.rglob("meta.yml") for c in meta.parent.iterdir() if is_dexycb_camera_dir(c))
+    if cameras:  # a DexYCB root (or subject/sequence folder): one job per sequence x camera
+        return [Job(_clip_id(c, folder), str(c)) for c in cameras]
+    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in CLIP_SUFFIXES)
+    return [Job(_clip_id(p, folder), str(p)) for p in files]
+
+
+def discover(inputs: Sequence[str | os.PathLike]) -> list[Job]:
+    """Jobs for the inputs: clip files, DexYCB roots (sequence x camera), HO-3D sequences, folders of clips."""
+    jobs: list[Job] = []
+    for item in map(Path, inputs):
+        if not item.exists():
+            raise H2RError(f"{item}: no such file or directory")
+        found = _jobs_in_dir(item) if item.is_dir() else [Job(item.stem, str(item))]
+        if not found:
+            raise H2RError(f"{item}: no clips found; give clip files ({', '.join(CLIP_SUFFIXES)}), a folder of them, "
+                           "a DexYCB root or an HO-3D sequence folder")
+        jobs += found
+    seen: dict[str, str] = {}
+    for job in jobs:
+        if job.clip_id in seen:
+            raise H2RError(f"clip id {job.clip_id!r} names both {seen[job.clip_id]} and {job.input}; rename one or "
+                           "run them in separate batches")
+        seen[job.clip_id] = job.input
+    return jobs
+
+
+def verify_clip(folder: str | os.PathLike, expect_video: bool) -> str | None:
+    """Why the converted clip in ``folder`` is incomplete or unreadable, or None when it is valid."""
+    from h2r.formats.trajectory import load_trajectory
+    from h2r.formats.video import read_mp4
+
+    folder = Path(folder)
+    try:
+        report = json.loads((folder / "report.json").read_text())
+        missing = [name for name in report["outputs"] if not (folder / name).exists()]
+        if missing:
+            return f"missing {', '.join(missing)}"
+        if expect_video and not (folder / "robot_video.mp4").is_file():
+            return "no robot_video.mp4 (converted without the world model)"
+        if len(load_trajectory(folder / "trajectory.npz").q) != report["frames"]:
+            return "trajectory.npz frame count differs from report.json"
+        for name in STREAMS:
+            with zipfile.ZipFile(folder / "streams" / f"{name}.npz") as archive:
+                if f"{name}.npy" not in archive.namelist():
+                    return f"streams/{name}.npz lacks its array"
+        for video in ("composite.mp4", "robot_video.mp4"):
+            if (folder / video).is_file() and len(read_mp4(folder / video)[0]) != report["frames"]:
+                return f"{video} frame count differs from report.json"
+    except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile, H2RError) as exc:
+        return f"unreadable ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+    return None
+
+
+def _worker_threads(workers: int) -> None:
+    """Share the CPU cores among the worker processes (one torch/OpenMP pool each)."""
+    import torch
+
+    threads = max(1, (os.cpu_count() or 1) // max(1, workers))
+    os.environ.setdefault("OMP_NUM_THREADS", str(threads))
+    torch.set_num_threads(threads)
+
+
+def convert_job(job: Job, out_dir: str, cfg: ConvertConfig, loader_options: dict[str, Any]) -> dict[str, Any]:
+    """Convert one clip into ``out_dir/<clip id>`` (replacing an invalid folder); its manifest record."""
+    from h2r.pipeline import convert
+
+    out = Path(out_dir) / job.clip_id
+    for stale in out.parent.glob(f".{job.clip_id}.*.tmp"):  # left by a killed run
+        shutil.rmtree(stale, ignore_errors=True)
+    start = time.perf_counter()
+    record: dict[str, Any] = {"clip_id": job.clip_id, "input": job.input, "status": "done", "error": None,
+                              "timings_s": {}, "output": job.clip_id}
+    try:
+        report = convert(job.input, out, cfg, overwrite=True, **loader_options)
+        record["timings_s"] = dict(report["timings_s"])
+    except Exception as exc:  # a failing clip is recorded and must not stop the batch
+        message = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        record.update(status="failed", error=f"{type(exc).__name__}: {message}" if not isinstance(exc, H2RError)
+                      else message, output=None)
+    record["timings_s"]["total"] = round(time.perf_counter() - start, 3)
+    return record
+
+
+def read_manifest(out_dir: str | os.PathLike) -> dict[str, dict[str, Any]]:
+    """The last manifest record of each clip (a torn last line, from a killed run, is ignored)."""
+    path = Path(out_dir) / MANIFEST
+    records: dict[str, dict[str, Any]] = {}
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                record = json.loads(line)
+            except ValueError:
+                continue
+            records[record["clip_id"]] = record
+    return records
+
+
+def _append(out_dir: Path, record: dict[str, Any]) -> None:
+    line = (json.dumps(record, sort_keys=False) + "\n").encode()
+    fd = os.open(out_dir / MANIFEST, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+    try:
+        os.write(fd, line)  # one write: a line is either there whole or not at all
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _run_local(jobs: list[Job], args: tuple, workers: int) -> Iterator[dict[str, Any]]:
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_threads, initargs=(workers,)) as pool:
+        futures = {pool.submit(convert_job, job, *args): job for job in jobs}
+        for future in as_completed(futures):
+            try:
+                yield future.result()
+            except Exception as exc:  # the worker process itself died
+                job = futures[future]
+                yield {"clip_id": job.clip_id, "input": job.input, "status": "failed", "output": None,
+                       "error": f"worker process died ({type(exc).__name__})", "timings_s": {}}
+
+
+def _run_ray(jobs: list[Job], args: tuple, workers: int, address: str | None) -> Iterator[dict[str, Any]]:
+    try:
+        import ray
+    except ImportError:
+        raise H2RError("--engine ray needs Ray; pip install 'h2r[ray]' or use --engine local") from None
+    started = not ray.is_initialized()
+    if started:
+        ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False,
+                 log_to_driver=False, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(convert_job)
+        pending = [remote.remote(job, *args) for job in jobs]
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(ready[0])
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def run_batch(jobs: Sequence[Job], out_dir: str | os.PathLike, cfg: ConvertConfig, engine: str = "local",
+              workers: int = 1, address: str | None = None, on_result: Callable[[dict[str, Any]], None] | None = None,
+              **loader_options: Any) -> BatchSummary:
+    """Convert every job not already done and verified; each result goes to the manifest and ``on_result``.
+
+    ``on_result`` also hears of each skipped clip, as a record with status ``skipped``.
+    """
+    if engine not in ENGINES:
+        raise H2RError(f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
+    if workers < 1:
+        raise H2RError(f"--workers must be at least 1, got {workers}")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    expect_video = cfg.generate and (cfg.model or default_model_path()) is not None
+    todo = [job for job in jobs if verify_clip(out_dir / job.clip_id, expect_video) is not None]
+    records = read_manifest(out_dir)
+    for job in (job for job in jobs if job not in todo):
+        if records.get(job.clip_id, {}).get("status") != "done":  # killed before its manifest line was written
+            report = json.loads((out_dir / job.clip_id / "report.json").read_text())
+            _append(out_dir, {"clip_id": job.clip_id, "input": job.input, "status": "done", "error": None,
+                              "timings_s": report["timings_s"], "output": job.clip_id})
+        if on_result:
+            on_result({"clip_id": job.clip_id, "input": job.input, "status": "skipped"})
+    args = (str(out_dir), cfg, loader_options)
+    results = _run_ray(todo, args, workers, address) if engine == "ray" else _run_local(todo, args, workers)
+    done = failed = 0
+    for record in results if todo else ():
+        _append(out_dir, record)
+        done, failed = done + (record["status"] == "done"), failed + (record["status"] == "failed")
+        if on_result:
+            on_result(record)
+    return BatchSummary(done=done, skipped=len(jobs) - len(todo), failed=failed, out_dir=out_dir)
