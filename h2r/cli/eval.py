@@ -1,0 +1,55 @@
+"""``h2r eval``: metrics of a world model and the model-free baselines on prepared clips."""
+
+from __future__ import annotations
+
+import argparse
+
+from h2r.cli._common import progress_bar
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("eval", help="score a world model and the model-free baselines on prepared clips",
+                              description="PSNR, SSIM, PSNR on moving-object pixels (and LPIPS when its weights are "
+                                          "on disk) per clip and averaged, for the model and the static-frame and "
+                                          "composite baselines; see worldmodel.metrics for the definitions.")
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--model", metavar="CKPT", help="checkpoint folder or training run folder")
+    source.add_argument("--baselines-only", action="store_true", help="score only the model-free baselines")
+    p.add_argument("--data", required=True, metavar="CLIPS_DIR", help="clips folder (from `h2r prepare`)")
+    p.add_argument("--split", choices=("heldout", "train"), default="heldout", help="clips to score (default heldout)")
+    p.add_argument("--steps", type=int, help="sampling steps (default: the model's own)")
+    p.add_argument("--seed", type=int, default=0, help="noise seed, the same for every clip (default 0)")
+    p.add_argument("--strip", metavar="PNG", help="also write a frame strip of the first clip (target, methods)")
+    p.add_argument("-o", "--output", required=True, metavar="RESULTS.json", help="results file")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import cv2
+
+    from h2r.io import atomic_file, save_json
+    from worldmodel.checkpoint import load_checkpoint
+    from worldmodel.data import ClipDataset
+    from worldmodel.evaluate import evaluate, frame_strip
+    from worldmodel.layouts import LAYOUTS
+    from worldmodel.metrics import load_lpips
+
+    model = None if args.baselines_only else load_checkpoint(args.model)
+    n = len(ClipDataset(args.data, args.split, LAYOUTS["mesh"]))
+    strips = []
+    with progress_bar(n, "eval", unit="clip") as bar:
+        def on_clip(name: str, videos: dict) -> None:
+            if args.strip and not strips:
+                strips.append(name)
+                with atomic_file(args.strip, ".png") as tmp:
+                    cv2.imwrite(str(tmp), frame_strip(videos)[..., ::-1])
+            bar.update(1)
+
+        results = evaluate(args.data, args.split, model, args.steps, args.seed, load_lpips(), on_clip)
+    results.update(model=args.model, data=args.data, strip={"png": args.strip, "clip": strips[0]} if strips else None)
+    save_json(args.output, results)
+    for method, scores in results["methods"].items():
+        means = "  ".join(f"{k} {v:.4g}" if v is not None else f"{k} -" for k, v in scores["mean"].items())
+        print(f"{method:10s} {means}")
+    print(f"{results['lpips']}; wrote {args.output}")
+    return 0

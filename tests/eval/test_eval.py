@@ -1,0 +1,113 @@
+"""Baselines, evaluation and `h2r eval` on synthetic push clips and a tiny random checkpoint."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+import torch
+from synthetic import push_clip, write_clips
+
+from h2r.cli import main
+from worldmodel.checkpoint import build_model, save_checkpoint
+from worldmodel.config import TinyModelConfig, TrainConfig
+from worldmodel.data import save_clip
+from worldmodel.evaluate import baselines, clip_moving_mask, evaluate, frame_strip
+from worldmodel.metrics import PSNR_CAP_DB, psnr
+
+FRAMES, H, W = 6, 16, 32
+
+
+def tiny_checkpoint(path, layout: str = "mesh_depth", frames: int = 4, state_dim: int = 0):
+    torch.manual_seed(0)
+    cfg = TinyModelConfig(layout=layout, frames=frames, height=H, width=W, patch_hw=4, dim=32, depth=1, heads=2,
+                          state_dim=state_dim)
+    return save_checkpoint(path, build_model(cfg), TrainConfig(), 1, "test")
+
+
+def test_composite_is_exact_where_nothing_moved_and_static_misses_the_robot():
+    clip = push_clip(FRAMES, H, W, row=2, speed=3.0, size=4)
+    preds = baselines(clip)
+    moving = clip_moving_mask(clip)
+    assert moving.any()
+    object_pixels = (clip["video"] != clip["static_rgb"]).any(-1) & ~clip["robot_rgb"].any(-1)
+    np.testing.assert_array_equal(preds["composite"][~object_pixels], clip["video"][~object_pixels])
+    assert psnr(preds["composite"], clip["video"]) > psnr(preds["static"], clip["video"])
+    assert psnr(preds["composite"], clip["video"], moving) == psnr(preds["static"], clip["video"], moving)
+
+
+def test_fixed_camera_first_frame_robot_is_not_counted_as_motion():
+    clip = push_clip(FRAMES, H, W, row=2, speed=3.0, size=4, object_row=10)  # no contact
+    clip["static_rgb"] = np.repeat(clip["video"][:1], FRAMES, axis=0)  # first frame, robot included
+    assert not clip_moving_mask(clip).any()
+
+
+def test_evaluate_baselines_only(tmp_path):
+    write_clips(tmp_path, FRAMES, H, W, rows=[2, 2, 2], speeds=[2.0, 3.0, 0.0], heldout=2)
+    result = evaluate(tmp_path, "heldout")
+    assert result["clips"] == 2 and set(result["methods"]) == {"static", "composite"}
+    comp = result["methods"]["composite"]
+    assert set(comp["clips"]) == {"clip_001", "clip_002"}
+    assert comp["clips"]["clip_002"]["psnr"] == PSNR_CAP_DB  # speed 0: nothing moves, composite is exact
+    assert comp["clips"]["clip_002"]["psnr_moving"] is None and result["clips_with_motion"] == 1
+    assert comp["mean"]["psnr_moving"] == comp["clips"]["clip_001"]["psnr_moving"]
+    assert comp["mean"]["psnr"] == pytest.approx(np.mean([c["psnr"] for c in comp["clips"].values()]))
+
+
+def test_frame_strip_rows_and_columns():
+    a, b = np.zeros((5, 4, 6, 3), np.uint8), np.full((5, 4, 6, 3), 9, np.uint8)
+    strip = frame_strip({"a": a, "b": b}, n_frames=3)
+    assert strip.shape == (8, 18, 3) and strip[:4].max() == 0 and strip[4:].min() == 9
+
+
+def test_h2r_eval_scores_a_checkpoint_and_writes_json_and_strip(tmp_path, capsys):
+    ckpt = tiny_checkpoint(tmp_path / "ckpt")
+    write_clips(tmp_path / "clips", FRAMES, H, W, rows=[2, 4, 6], speeds=[2.0, 3.0, 2.5], heldout=2)
+    out, strip = tmp_path / "res.json", tmp_path / "strip.png"
+    assert main(["eval", "--model", str(ckpt), "--data", str(tmp_path / "clips"), "--steps", "2",
+                 "--strip", str(strip), "-o", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["frames"] == 4 and result["clips"] == 2 and result["strip"]["clip"] == "clip_001"
+    model = result["methods"]["model"]
+    assert set(model["clips"]) == {"clip_001", "clip_002"} and 0 < model["mean"]["psnr"] < PSNR_CAP_DB
+    assert -1 <= model["mean"]["ssim"] <= 1
+    assert cv2.imread(str(strip)).shape == (4 * H, 6 * W, 3)  # target, model, static, composite
+    assert "composite" in capsys.readouterr().out
+    again = tmp_path / "again.json"
+    main(["eval", "--model", str(ckpt), "--data", str(tmp_path / "clips"), "--steps", "2", "-o", str(again)])
+    assert json.loads(again.read_text())["methods"] == result["methods"]  # same seed, same numbers
+
+
+def test_h2r_eval_state_layout_uses_the_clip_state(tmp_path):
+    ckpt = tiny_checkpoint(tmp_path / "ckpt", layout="state", state_dim=2)
+    write_clips(tmp_path / "clips", FRAMES, H, W, rows=[2, 4], speeds=[2.0, 3.0], heldout=1)
+    assert main(["eval", "--model", str(ckpt), "--data", str(tmp_path / "clips"), "--steps", "1",
+                 "-o", str(tmp_path / "r.json")]) == 0
+
+
+def one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("h2r eval: error:") and len(err.splitlines()) == 1
+    return err
+
+
+def test_layout_mismatch_is_a_one_line_error(tmp_path, capsys):
+    ckpt = tiny_checkpoint(tmp_path / "ckpt", layout="mesh_depth")
+    clip = push_clip(FRAMES, H, W, row=2, speed=2.0)
+    save_clip(tmp_path / "clips" / "c.npz", video=clip["video"], static_rgb=clip["static_rgb"],
+              robot_rgb=clip["robot_rgb"], split="heldout")
+    out = tmp_path / "r.json"
+    assert main(["eval", "--model", str(ckpt), "--data", str(tmp_path / "clips"), "-o", str(out)]) == 2
+    assert "needs streams" in one_line_error(capsys) and not out.exists()
+
+
+def test_size_mismatch_and_empty_split_are_one_line_errors(tmp_path, capsys):
+    ckpt = tiny_checkpoint(tmp_path / "ckpt", frames=8)
+    write_clips(tmp_path / "clips", FRAMES, H, W, rows=[2, 4], speeds=[2.0, 3.0], heldout=1)
+    assert main(["eval", "--model", str(ckpt), "--data", str(tmp_path / "clips"), "-o", str(tmp_path / "r")]) == 2
+    assert "--frames 8 --size 16x32" in one_line_error(capsys)
+    write_clips(tmp_path / "train_only", FRAMES, H, W, rows=[2], speeds=[2.0])
+    assert main(["eval", "--baselines-only", "--data", str(tmp_path / "train_only"), "-o", str(tmp_path / "r")]) == 2
+    assert "no 'heldout' clips" in one_line_error(capsys)

@@ -1,0 +1,142 @@
+"""Evaluating a world model and the two model-free baselines on the clips of one split.
+
+Methods, each scored against the clip's target ``video`` with ``worldmodel.metrics``:
+
+* ``model``: the video the checkpoint generates from the clip's streams (and state), one seed for all
+  clips, on the first ``model.config.frames`` frames;
+* ``static``: the static context (``static_rgb``) as is: a scene that never changes;
+* ``composite``: the rendered robot pasted over the static context wherever ``robot_rgb`` is not black.
+
+The moving-object mask excludes the rendered robot of every frame; when the static context is one
+repeated frame (a fixed camera's first frame, which shows the robot) it also excludes the robot of
+frame 0, whose pixels change as the robot leaves them.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from torch import nn
+
+from worldmodel.data import ClipDataset, load_clip
+from worldmodel.errors import WorldModelError
+from worldmodel.layouts import LAYOUTS
+from worldmodel.metrics import (
+    MOVING_THRESHOLD,
+    PSNR_CAP_DB,
+    ROBOT_DILATE_PX,
+    LpipsFn,
+    moving_mask,
+    psnr,
+    robot_mask,
+    ssim,
+)
+from worldmodel.sample import generate
+
+BASELINES = ("static", "composite")
+OnClip = Callable[[str, dict[str, np.ndarray]], None]
+
+
+def composite(static_rgb: np.ndarray, robot_rgb: np.ndarray) -> np.ndarray:
+    """(T, H, W, 3) uint8: the rendered robot (non-black pixels) over the static context."""
+    return np.where(np.asarray(robot_rgb).any(axis=-1, keepdims=True), robot_rgb, static_rgb)
+
+
+def baselines(clip: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The model-free predictions for one clip, by name."""
+    return {"static": clip["static_rgb"], "composite": composite(clip["static_rgb"], clip["robot_rgb"])}
+
+
+def clip_moving_mask(clip: dict[str, np.ndarray]) -> np.ndarray:
+    """(T, H, W) bool moving-object pixels of one clip (definition in the module docstring)."""
+    static, robot_rgb = clip["static_rgb"], clip["robot_rgb"]
+    robot = robot_mask(robot_rgb)
+    if (static == static[:1]).all():
+        robot = robot | robot_mask(robot_rgb[:1])
+    return moving_mask(clip["video"], static, robot)
+
+
+def clip_metrics(pred: np.ndarray, target: np.ndarray, moving: np.ndarray,
+                 lpips_fn: LpipsFn | None = None) -> dict[str, float]:
+    """PSNR, SSIM, moving-pixel PSNR (NaN without moving pixels) and LPIPS when a scorer is given."""
+    scores = {"psnr": psnr(pred, target), "ssim": ssim(pred, target), "psnr_moving": psnr(pred, target, moving)}
+    if lpips_fn is not None:
+        scores["lpips"] = lpips_fn(pred, target)
+    return scores
+
+
+def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Module | None = None,
+             steps: int | None = None, seed: int = 0, lpips: tuple[LpipsFn | None, str] = (None, "LPIPS off"),
+             on_clip: OnClip | None = None) -> dict[str, Any]:
+    """Per-clip and mean metrics of the model (when given) and the baselines on ``split``'s clips.
+
+    ``on_clip(name, videos)`` receives the target (``"target"``) and every method's video of each clip.
+    The result is JSON-ready (NaN written as ``None``).
+    """
+    paths = ClipDataset(clips_dir, split, LAYOUTS["mesh"]).paths  # the baselines need robot_rgb
+    frames = None
+    if model is not None:
+        data = ClipDataset(clips_dir, split, model.layout)
+        frames = _check_size(model, data.shape)
+    lpips_fn, lpips_note = lpips
+    per_clip: dict[str, dict[str, dict[str, float]]] = {m: {} for m in (("model",) if model else ()) + BASELINES}
+    motion = {}
+    for path in paths:
+        clip = {k: v[:frames] if np.ndim(v) >= 1 else v for k, v in load_clip(path).items()}
+        videos = baselines(clip)
+        if model is not None:
+            conditions = {name: clip[name] for name in model.layout.required}
+            videos = {"model": generate(model, conditions, clip["state"] if model.layout.uses_state else None,
+                                        steps=steps, seed=seed), **videos}
+        moving = clip_moving_mask(clip)
+        motion[path.stem] = float(moving.mean())
+        for method, video in videos.items():
+            per_clip[method][path.stem] = clip_metrics(video, clip["video"], moving, lpips_fn)
+        if on_clip:
+            on_clip(path.stem, {"target": clip["video"], **videos})
+    return _json_ready({
+        "split": split, "clips": len(paths), "seed": seed, "steps": steps, "frames": frames,
+        "moving_threshold": MOVING_THRESHOLD, "robot_dilate_px": ROBOT_DILATE_PX, "psnr_cap_db": PSNR_CAP_DB,
+        "lpips": lpips_note, "moving_fraction": motion,
+        "clips_with_motion": sum(v > 0 for v in motion.values()),
+        "methods": {m: {"mean": _means(scores), "clips": scores} for m, scores in per_clip.items()},
+    })
+
+
+def _check_size(model: nn.Module, shape: tuple[int, ...]) -> int:
+    cfg = model.config
+    t, h, w, _ = shape
+    if (h, w) != (cfg.height, cfg.width) or t < cfg.frames:
+        raise WorldModelError(f"clips are {t}x{h}x{w} (frames x height x width) but the checkpoint expects "
+                              f"at least {cfg.frames}x{cfg.height}x{cfg.width}; prepare clips with "
+                              f"--frames {cfg.frames} --size {cfg.height}x{cfg.width}")
+    return cfg.frames
+
+
+def _means(scores: dict[str, dict[str, float]]) -> dict[str, float]:
+    means = {}
+    for name in next(iter(scores.values())):
+        values = np.array([s[name] for s in scores.values()])
+        means[name] = float(np.nanmean(values)) if not np.isnan(values).all() else math.nan
+    return means
+
+
+def _json_ready(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, float) and math.isnan(obj):
+        return None
+    return obj
+
+
+def frame_strip(videos: dict[str, np.ndarray], n_frames: int = 6) -> np.ndarray:
+    """One row per video (in dict order) of ``n_frames`` evenly spaced frames: (rows*H, n*W, 3) uint8."""
+    lengths = {len(v) for v in videos.values()}
+    if len(lengths) != 1:
+        raise WorldModelError(f"frame strip videos must have one length, got {sorted(lengths)}")
+    index = np.linspace(0, lengths.pop() - 1, n_frames).round().astype(int)
+    return np.concatenate([np.concatenate(list(np.asarray(v)[index]), axis=1) for v in videos.values()], axis=0)
