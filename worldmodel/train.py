@@ -31,7 +31,7 @@ from worldmodel.checkpoint import (
     read_meta,
     save_checkpoint,
 )
-from worldmodel.config import RunConfig, TrainConfig, replace, resolution_shift
+from worldmodel.config import RunConfig, TrainConfig, replace, resolution_shift, to_dict
 from worldmodel.data import ClipDataset, to_uint8
 from worldmodel.errors import WorldModelError
 from worldmodel.flow import (
@@ -267,6 +267,12 @@ def _restore(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.
         raise WorldModelError(f"{out_dir}: nothing to resume (no {CHECKPOINT_DIR}/train_state.safetensors); "
                               "drop --resume to start a new run")
     meta = read_meta(directory)
+    current = json.loads(json.dumps(to_dict(core.config)))
+    if meta["model"] != current:
+        changed = sorted(k for k, v in current.items() if meta["model"].get(k) != v)
+        raise WorldModelError(f"{directory}: was trained with a different model config ({', '.join(changed)}: "
+                              f"{', '.join(str(meta['model'].get(k)) for k in changed)}); resume with the same "
+                              "--config/--layout or start a new RUN_DIR")
     state = load_file(str(directory / "train_state.safetensors"))
     opt_meta = json.loads((directory / "train_state.json").read_text())
     distributed.load_train_state(core, model, optimizer, state, opt_meta)

@@ -18,13 +18,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--config", default="tiny", help="preset (tiny, wan14b) or a YAML/JSON file (default tiny)")
     p.add_argument("-o", "--output", required=True, metavar="RUN_DIR", help="run folder")
     p.add_argument("--resume", action="store_true", help="continue RUN_DIR from its last checkpoint")
-    p.add_argument("--steps", type=int, help="training steps (tiny default: 1500, about 1 h on 2 cores)")
+    p.add_argument("--steps", type=int, help="training steps (tiny default: 3000, about 1 h on 2 cores)")
     p.add_argument("--layout", choices=("mesh", "mesh_depth", "state"), help="conditioning layout (default mesh_depth)")
     p.add_argument("--batch-size", type=int, help="clips per step and process")
     p.add_argument("--lr", type=float, help="peak learning rate")
     p.add_argument("--seed", type=int, help="seed of data order, noise and initialisation")
     p.add_argument("--ckpt-every", type=int, help="steps between checkpoints")
-    p.add_argument("--threads", type=int, help="CPU threads for torch (default: torch's choice)")
+    p.add_argument("--threads", type=int, help="CPU threads for torch (default: torch's choice; on a CPU shared with other jobs "
+                        "1 is often several times faster)")
     p.set_defaults(func=run)
 
 

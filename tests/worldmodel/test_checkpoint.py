@@ -82,3 +82,16 @@ def test_corrupt_or_mismatched_checkpoints_are_clear_errors(tmp_path):
         load_checkpoint(tmp_path / "ckpt")
     with pytest.raises(WorldModelError, match="not a world-model checkpoint"):
         load_checkpoint(tmp_path)
+
+
+def test_resume_with_another_layout_names_the_difference(tmp_path):
+    from synthetic import write_clips
+
+    from worldmodel.config import RunConfig
+    from worldmodel.train import train
+
+    clips = write_clips(tmp_path / "clips", 4, 16, 16, [2], [2.0])
+    cfg = TrainConfig(steps=1, batch_size=1, warmup_steps=1, log_every=1)
+    train(RunConfig(TinyModelConfig(layout="mesh_depth", **SMALL), cfg), clips, tmp_path / "run")
+    with pytest.raises(WorldModelError, match=r"different model config \(layout: mesh_depth\)"):
+        train(RunConfig(TinyModelConfig(layout="mesh", **SMALL), cfg), clips, tmp_path / "run", resume=True)
