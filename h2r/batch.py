@@ -7,7 +7,9 @@ and ``total``), ``output`` (the clip folder, relative to ``OUT_DIR``). A rerun s
 verifies (`verify_clip`), so a killed batch resumes where it stopped.
 
 Engines: ``local`` (a ``spawn`` process pool: EGL rendering hangs in forked children) and ``ray``. Both
-run `convert_job` per clip; the world-model stage runs per clip inside its worker.
+run `convert_job` per clip; the world-model stage runs per clip inside its worker (each worker loads the
+checkpoint; it is not batched across clips). A worker process that dies (not a clip that fails) breaks the
+local pool: the remaining clips are recorded as failed and a rerun retries them.
 """
 
 from __future__ import annotations
@@ -192,7 +194,7 @@ def _run_ray(jobs: list[Job], args: tuple, workers: int, address: str | None) ->
     started = not ray.is_initialized()
     if started:
         ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False,
-                 log_to_driver=False, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+                 log_to_driver=False)  # Ray gives each 1-CPU task OMP_NUM_THREADS=1
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(convert_job)
         pending = [remote.remote(job, *args) for job in jobs]
