@@ -21,7 +21,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import cv2
-    import numpy as np
 
     from h2r.errors import H2RError
     from h2r.formats.streams import load_streams
