@@ -75,7 +75,8 @@ class TrainConfig:
     """Optimisation, logging and checkpointing settings."""
 
     steps: int = 3000
-    batch_size: int = 4       # per process
+    batch_size: int = 4       # per process and micro-step
+    grad_accum: int = 1       # micro-steps per optimizer step
     lr: float = 5e-4
     warmup_steps: int = 100
     min_lr_ratio: float = 0.1  # cosine floor as a fraction of lr
@@ -109,8 +110,9 @@ PRESETS: dict[str, RunConfig] = {
     "tiny": RunConfig(TinyModelConfig(), TrainConfig()),
     "wan14b": RunConfig(
         WanModelConfig(),
-        TrainConfig(steps=3000, batch_size=1, lr=1e-4, warmup_steps=100, ema_decay=0.0, eval_every=500,
-                    ckpt_every=500, sample_every=1000, sample_steps=4, grad_checkpointing=True, fsdp=True)),
+        TrainConfig(steps=3000, batch_size=1, grad_accum=4, lr=1e-4, warmup_steps=100, ema_decay=0.0,
+                    eval_every=500, ckpt_every=500, sample_every=1000, sample_steps=4, grad_checkpointing=True,
+                    fsdp=True)),
 }
 
 

@@ -156,12 +156,15 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
     for step in range(start, cfg.steps):
         for group in optimizer.param_groups:
             group["lr"] = lr_at(step, cfg)
-        first = step * global_batch + rank * cfg.batch_size
-        batch = make_batch(train_set, training_samples(cfg.seed, first, cfg.batch_size, len(train_set)),
-                           model_cfg.frames, cfg.seed, random_crop=True)
-        loss = flow_loss(model, core, batch, cfg, shift, device, cfg.cond_dropout)
         optimizer.zero_grad(set_to_none=True)
-        loss.backward()
+        loss = torch.zeros((), device=device)
+        for micro in range(cfg.grad_accum):
+            first = (step * cfg.grad_accum + micro) * global_batch + rank * cfg.batch_size
+            batch = make_batch(train_set, training_samples(cfg.seed, first, cfg.batch_size, len(train_set)),
+                               model_cfg.frames, cfg.seed, random_crop=True)
+            micro_loss = flow_loss(model, core, batch, cfg, shift, device, cfg.cond_dropout) / cfg.grad_accum
+            micro_loss.backward()
+            loss += micro_loss.detach()
         grad_norm = torch.nn.utils.clip_grad_norm_(trainable, cfg.grad_clip)
         optimizer.step()
         if ema is not None:

@@ -78,3 +78,23 @@ def test_train_refuses_a_used_run_dir_and_bad_resume(tmp_path):
     proc = h2r_train(clips, config, run, "--resume")
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 2 and "nothing to resume" in err and len(err.strip().splitlines()) == 1
+
+
+def test_gradient_accumulation_equals_the_larger_batch(tmp_path):
+    import torch
+
+    from worldmodel.checkpoint import load_checkpoint
+    from worldmodel.config import RunConfig, TinyModelConfig, TrainConfig
+    from worldmodel.train import train
+
+    torch.set_num_threads(1)
+    clips = write_clips(tmp_path / "clips", 6, 16, 16, [2, 6, 9], [2.0, 1.0, 1.5])
+    model = TinyModelConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in CONFIG["model"].items()})
+    common = {"steps": 4, "warmup_steps": 1, "log_every": 1, "ema_decay": 0.0, "cond_dropout": 0.3}
+    train(RunConfig(model, TrainConfig(batch_size=2, **common)), clips, tmp_path / "batch")
+    train(RunConfig(model, TrainConfig(batch_size=1, grad_accum=2, **common)), clips, tmp_path / "accum")
+    for a, b in zip(metrics(tmp_path / "batch").values(), metrics(tmp_path / "accum").values()):
+        assert a["loss"] == pytest.approx(b["loss"], rel=1e-5)
+    big, small = load_checkpoint(tmp_path / "batch"), load_checkpoint(tmp_path / "accum")
+    for (name, p), q in zip(big.named_parameters(), small.parameters()):
+        torch.testing.assert_close(p, q, rtol=1e-4, atol=1e-6, msg=name)
