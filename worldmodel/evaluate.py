@@ -9,7 +9,10 @@ Methods, each scored against the clip's target ``video`` with ``worldmodel.metri
 
 The moving-object mask excludes the rendered robot of every frame; when the static context is one
 repeated frame (a fixed camera's first frame, which shows the robot) it also excludes the robot of
-frame 0, whose pixels change as the robot leaves them.
+frame 0, whose pixels change as the robot leaves them. The robot it excludes is the clip's own
+``robot_rgb`` unless ``mask_dir`` names clips of the same episodes rendered from another signal
+(the logged states, i.e. where the robot really is), which makes the mask the same whatever signal
+the evaluated clips were rendered from.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -51,9 +55,11 @@ def baselines(clip: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     return {"static": clip["static_rgb"], "composite": composite(clip["static_rgb"], clip["robot_rgb"])}
 
 
-def clip_moving_mask(clip: dict[str, np.ndarray]) -> np.ndarray:
-    """(T, H, W) bool moving-object pixels of one clip (definition in the module docstring)."""
-    static, robot_rgb = clip["static_rgb"], clip["robot_rgb"]
+def clip_moving_mask(clip: dict[str, np.ndarray], robot_rgb: np.ndarray | None = None) -> np.ndarray:
+    """(T, H, W) bool moving-object pixels of one clip (definition in the module docstring), excluding
+    the robot of ``robot_rgb`` (default: the clip's own)."""
+    static = clip["static_rgb"]
+    robot_rgb = clip["robot_rgb"] if robot_rgb is None else robot_rgb
     robot = robot_mask(robot_rgb)
     if (static == static[:1]).all():
         robot = robot | robot_mask(robot_rgb[:1])
@@ -71,8 +77,10 @@ def clip_metrics(pred: np.ndarray, target: np.ndarray, moving: np.ndarray,
 
 def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Module | None = None,
              steps: int | None = None, seed: int = 0, lpips: tuple[LpipsFn | None, str] = (None, "LPIPS off"),
-             on_clip: OnClip | None = None) -> dict[str, Any]:
+             on_clip: OnClip | None = None, mask_dir: str | os.PathLike | None = None) -> dict[str, Any]:
     """Per-clip and mean metrics of the model (when given) and the baselines on ``split``'s clips.
+
+    ``mask_dir``: clips of the same names whose ``robot_rgb`` defines the robot pixels of the mask.
 
     ``on_clip(name, videos)`` receives the target (``"target"``) and every method's video of each clip.
     The result is JSON-ready (NaN written as ``None``).
@@ -92,7 +100,7 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
             conditions = {name: clip[name] for name in model.layout.required}
             videos = {"model": generate(model, conditions, clip["state"] if model.layout.uses_state else None,
                                         steps=steps, seed=seed), **videos}
-        moving = clip_moving_mask(clip)
+        moving = clip_moving_mask(clip, _mask_robot(mask_dir, path.relative_to(clips_dir), clip, frames))
         motion[path.stem] = float(moving.mean())
         for method, video in videos.items():
             per_clip[method][path.stem] = clip_metrics(video, clip["video"], moving, lpips_fn)
@@ -100,11 +108,26 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
             on_clip(path.stem, {"target": clip["video"], **videos})
     return _json_ready({
         "split": split, "clips": len(paths), "seed": seed, "steps": steps, "frames": frames,
-        "moving_threshold": MOVING_THRESHOLD, "robot_dilate_px": ROBOT_DILATE_PX, "psnr_cap_db": PSNR_CAP_DB,
+        "mask_robot_from": str(mask_dir) if mask_dir else "the evaluated clips", "moving_threshold": MOVING_THRESHOLD, "robot_dilate_px": ROBOT_DILATE_PX, "psnr_cap_db": PSNR_CAP_DB,
         "lpips": lpips_note, "moving_fraction": motion,
         "clips_with_motion": sum(v > 0 for v in motion.values()),
         "methods": {m: {"mean": _means(scores), "clips": scores} for m, scores in per_clip.items()},
     })
+
+
+def _mask_robot(mask_dir: str | os.PathLike | None, name: Path, clip: dict[str, np.ndarray],
+                frames: int | None) -> np.ndarray | None:
+    if mask_dir is None:
+        return None
+    path = Path(mask_dir) / name
+    if not path.is_file():
+        raise WorldModelError(f"{path}: no such clip; --mask-data must hold clips prepared from the same "
+                              "episodes at the same size (e.g. with --signal logged)")
+    robot_rgb = load_clip(path)["robot_rgb"][:frames]
+    if robot_rgb.shape != clip["video"].shape:
+        raise WorldModelError(f"{path}: robot_rgb is {robot_rgb.shape} but the evaluated clip is "
+                              f"{clip['video'].shape}; prepare the mask clips with the same --frames and --size")
+    return robot_rgb
 
 
 def _check_size(model: nn.Module, shape: tuple[int, ...]) -> int:

@@ -19,6 +19,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--split", choices=("heldout", "train"), default="heldout", help="clips to score (default heldout)")
     p.add_argument("--steps", type=int, help="sampling steps (default: the model's own)")
     p.add_argument("--seed", type=int, default=0, help="noise seed, the same for every clip (default 0)")
+    p.add_argument("--mask-data", metavar="CLIPS_DIR", help="clips of the same episodes (e.g. --signal logged) whose "
+                   "rendered robot is excluded from the moving-object mask (default: the evaluated clips' own)")
     p.add_argument("--strip", metavar="PNG", help="also write a frame strip of the first clip (target, methods)")
     p.add_argument("-o", "--output", required=True, metavar="RESULTS.json", help="results file")
     p.set_defaults(func=run)
@@ -45,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
                     cv2.imwrite(str(tmp), frame_strip(videos)[..., ::-1])
             bar.update(1)
 
-        results = evaluate(args.data, args.split, model, args.steps, args.seed, load_lpips(), on_clip)
+        results = evaluate(args.data, args.split, model, args.steps, args.seed, load_lpips(), on_clip,
+                           args.mask_data)
     results.update(model=args.model, data=args.data, strip={"png": args.strip, "clip": strips[0]} if strips else None)
     save_json(args.output, results)
     for method, scores in results["methods"].items():

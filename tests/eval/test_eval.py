@@ -14,6 +14,7 @@ from h2r.cli import main
 from worldmodel.checkpoint import build_model, save_checkpoint
 from worldmodel.config import TinyModelConfig, TrainConfig
 from worldmodel.data import save_clip
+from worldmodel.errors import WorldModelError
 from worldmodel.evaluate import baselines, clip_moving_mask, evaluate, frame_strip
 from worldmodel.metrics import PSNR_CAP_DB, psnr
 
@@ -111,3 +112,17 @@ def test_size_mismatch_and_empty_split_are_one_line_errors(tmp_path, capsys):
     write_clips(tmp_path / "train_only", FRAMES, H, W, rows=[2], speeds=[2.0])
     assert main(["eval", "--baselines-only", "--data", str(tmp_path / "train_only"), "-o", str(tmp_path / "r")]) == 2
     assert "no 'heldout' clips" in one_line_error(capsys)
+
+
+def test_mask_data_takes_the_robot_from_other_clips(tmp_path):
+    write_clips(tmp_path / "logged", FRAMES, H, W, rows=[2, 4], speeds=[2.0, 3.0], heldout=2)
+    for path in sorted((tmp_path / "logged").glob("*.npz")):  # the same clips, robot rendered 8 px too low
+        clip = dict(np.load(path))
+        clip["robot_rgb"] = np.roll(clip["robot_rgb"], 8, axis=1)
+        save_clip(tmp_path / "raw" / path.name, **{k: clip[k] for k in ("video", "static_rgb", "robot_rgb", "state")},
+                  split="heldout")
+    own = evaluate(tmp_path / "logged", "heldout")["moving_fraction"]
+    assert evaluate(tmp_path / "raw", "heldout")["moving_fraction"] != own
+    assert evaluate(tmp_path / "raw", "heldout", mask_dir=tmp_path / "logged")["moving_fraction"] == own
+    with pytest.raises(WorldModelError, match="no such clip"):
+        evaluate(tmp_path / "logged", "heldout", mask_dir=tmp_path / "elsewhere")
