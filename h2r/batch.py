@@ -62,14 +62,19 @@ def _clip_id(path: Path, root: Path) -> str:
     return "__".join(p for p in parts if p not in ("", "."))
 
 
+def _below(folder: Path, depth: int) -> list[Path]:
+    """Subfolders of ``folder`` from one to ``depth`` levels down (dataset roots nest sequences shallowly)."""
+    return sorted(p for level in range(1, depth + 1) for p in folder.glob("/".join(["*"] * level)) if p.is_dir())
+
+
 def _jobs_in_dir(folder: Path) -> list[Job]:
     if is_dexycb_camera_dir(folder) or is_ho3d_sequence_dir(folder):
         return [Job(_clip_id(folder, folder.parent.parent), str(folder))]
-    cameras = sorted(c for meta in folder.rglob("meta.yml") for c in meta.parent.iterdir() if is_dexycb_camera_dir(c))
-    if cameras:  # a DexYCB root (or subject/sequence folder): one job per sequence x camera
-        return [Job(_clip_id(c, folder), str(c)) for c in cameras]
-    files = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in CLIP_SUFFIXES)
-    return [Job(_clip_id(p, folder), str(p)) for p in files]
+    # a DexYCB root (subject/sequence/camera) or an HO-3D root (split/sequence): one job per camera / sequence
+    found = [p for p in _below(folder, 3) if is_dexycb_camera_dir(p) or is_ho3d_sequence_dir(p)]
+    if not found:  # a folder of clip files
+        found = sorted(p for p in folder.iterdir() if p.is_file() and p.suffix.lower() in CLIP_SUFFIXES)
+    return [Job(_clip_id(p, folder), str(p)) for p in found]
 
 
 def discover(inputs: Sequence[str | os.PathLike]) -> list[Job]:

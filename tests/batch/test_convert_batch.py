@@ -23,6 +23,7 @@ from h2r.formats.video import read_mp4
 from h2r.pipeline import ConvertConfig
 from tests.batch.conftest import FRAMES, H, W, write_clips
 from tests.datasets.test_dexycb import SERIAL, _write_sequence
+from tests.datasets.test_ho3d import _write_sequence as _write_ho3d_sequence
 
 STREAMS_ONLY = ConvertConfig(generate=False)
 
@@ -113,6 +114,15 @@ def test_dexycb_root_gives_one_job_per_sequence_and_camera(tmp_path):
                                          for serial in ("836212060125", SERIAL)]
     assert all(detect_format(j.input) == "dexycb" for j in jobs)
     assert [j.clip_id for j in discover([camera])] == [f"20200709_141841__{SERIAL}"]
+
+
+def test_ho3d_root_and_folders_of_clip_files(tmp_path):
+    _write_ho3d_sequence(tmp_path / "ho3d", ".png")
+    assert [(j.clip_id, detect_format(j.input)) for j in discover([tmp_path / "ho3d"])] == [("train__ABF10", "ho3d")]
+    (tmp_path / "mixed").mkdir()
+    for name in ("b.npz", "a.MP4", "notes.txt"):
+        (tmp_path / "mixed" / name).write_bytes(b"")
+    assert [j.clip_id for j in discover([tmp_path / "mixed"])] == ["a", "b"]
 
 
 def test_duplicate_ids_and_empty_folders_are_one_line_errors(tmp_path):
