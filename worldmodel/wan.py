@@ -73,7 +73,10 @@ def add_lora(transformer: nn.Module, rank: int, alpha: int) -> None:
     transformer.add_adapter(LoraConfig(r=rank, lora_alpha=alpha, init_lora_weights=True,
                                        target_modules=list(LORA_TARGETS)))
     for name, param in transformer.named_parameters():
-        param.requires_grad_("lora_" in name or name.startswith("patch_embedding."))
+        trained = "lora_" in name or name.startswith("patch_embedding.")
+        param.requires_grad_(trained)
+        if trained:
+            param.data = param.data.float()  # trained in float32 even when the base is bf16
 
 
 class WanWorldModel(nn.Module):
@@ -149,11 +152,11 @@ class WanWorldModel(nn.Module):
                 state: torch.Tensor | None = None) -> torch.Tensor:
         """z (B,16,F,h,w), sigma (B,) in [0, 1], cond (B,20+16S,F,h,w) -> velocity (B,16,F,h,w)."""
         batch = z.shape[0]
-        dtype = self.transformer.patch_embedding.weight.dtype
-        image = None if self.image_embeds is None else self.image_embeds.expand(batch, -1, -1).to(dtype)
-        out = self.transformer(torch.cat([z, cond], dim=1).to(dtype), timestep=sigma * 1000.0,
-                               encoder_hidden_states=self.text_embeds.expand(batch, -1, -1).to(dtype),
-                               encoder_hidden_states_image=image, return_dict=False)[0]
+        image = None if self.image_embeds is None else self.image_embeds.expand(batch, -1, -1)
+        with torch.autocast("cuda", torch.bfloat16, enabled=z.is_cuda):  # bf16 base weights on GPU
+            out = self.transformer(torch.cat([z, cond], dim=1), timestep=sigma * 1000.0,
+                                   encoder_hidden_states=self.text_embeds.expand(batch, -1, -1),
+                                   encoder_hidden_states_image=image, return_dict=False)[0]
         return out.float()
 
     def trained_parameter_names(self) -> list[str]:
