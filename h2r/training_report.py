@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import subprocess
+import sys
+import time
 from pathlib import Path
 
 import cv2
@@ -24,6 +27,16 @@ def code_version() -> str:
     except (OSError, subprocess.SubprocessError):
         sha = ""
     return f"h2r {__version__}" + (f" ({sha})" if sha else "")
+
+
+def record_command(run_dir: str | os.PathLike) -> None:
+    """Append this invocation (UTC time, code version, command line) to ``RUN_DIR/commands.txt``."""
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    world = os.environ.get("WORLD_SIZE", "1")
+    with (run_dir / "commands.txt").open("a") as f:
+        f.write(f"{stamp} [{code_version()}, {world} process(es)] h2r {shlex.join(sys.argv[1:])}\n")
 
 
 def write_sample(run_dir: str | os.PathLike, step: int, generated: np.ndarray, target: np.ndarray,

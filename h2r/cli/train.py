@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from h2r.cli._common import progress_bar
@@ -11,8 +12,8 @@ from h2r.cli._common import progress_bar
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("train", help="train the world model on prepared clips",
                               description="Train a flow-matching video world model on clips from `h2r prepare`. "
-                                          "Writes metrics.jsonl, loss_curve.png, samples/*.mp4 and checkpoint/ "
-                                          "(safetensors + config.json) to RUN_DIR. Under torchrun it trains "
+                                          "Writes commands.txt, metrics.jsonl, loss_curve.png, samples/*.mp4 and "
+                                          "checkpoint/ (safetensors + config.json) to RUN_DIR. Under torchrun it trains "
                                           "data-parallel (DDP, or FSDP2 for the wan14b backbone).")
     p.add_argument("--data", required=True, metavar="CLIPS_DIR", help="clips folder (from `h2r prepare`)")
     p.add_argument("--config", default="tiny", help="preset (tiny, wan14b) or a YAML/JSON file (default tiny)")
@@ -32,13 +33,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import torch
 
+    from h2r import training_report as report
     from h2r.errors import H2RError
-    from h2r.training_report import code_version, write_loss_curve, write_sample
     from worldmodel.config import RunConfig, load_run_config, replace
     from worldmodel.train import METRICS_FILE, Callbacks, train
 
     out = Path(args.output)
-    if not args.resume and out.is_dir() and any(out.iterdir()):
+    rank0 = int(os.environ.get("RANK", "0")) == 0  # under torchrun, rank 0 checks and records
+    if rank0 and not args.resume and out.is_dir() and any(out.iterdir()):
         raise H2RError(f"{out}: exists and is not empty; pass --resume to continue it or choose another RUN_DIR")
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -47,15 +49,18 @@ def run(args: argparse.Namespace) -> int:
                         replace(base.train, steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
                                 ckpt_every=args.ckpt_every))
     with progress_bar(run_cfg.train.steps, "train", unit="step") as bar:
-        def on_log(record: dict) -> None:
+        def on_log(record: dict) -> None:  # rank 0 only
+            if bar.n == 0:  # first step of this invocation: the inputs proved valid
+                report.record_command(out)
             bar.n = record["step"]
             bar.set_postfix(loss=f"{record['loss']:.4f}", refresh=False)
             bar.update(0)
 
-        callbacks = Callbacks(on_log=on_log, on_sample=lambda step, gen, target: write_sample(out, step, gen, target))
+        callbacks = Callbacks(on_log=on_log,
+                              on_sample=lambda step, gen, target: report.write_sample(out, step, gen, target))
         checkpoint = train(run_cfg, args.data, out, resume=args.resume, callbacks=callbacks,
-                           code_version=code_version())
-    if (out / METRICS_FILE).is_file():
-        write_loss_curve(out / METRICS_FILE, out / "loss_curve.png")
+                           code_version=report.code_version())
+    if rank0 and (out / METRICS_FILE).is_file():
+        report.write_loss_curve(out / METRICS_FILE, out / "loss_curve.png")
     print(f"checkpoint: {checkpoint}")
     return 0

@@ -61,6 +61,7 @@ def test_kill_and_resume_reproduces_losses(tmp_path):
         if "heldout_loss" in expected[step]:
             assert got[step]["heldout_loss"] == pytest.approx(expected[step]["heldout_loss"], rel=1e-6), step
     assert (tmp_path / "full" / "loss_curve.png").stat().st_size > 1000
+    assert len((tmp_path / "interrupted" / "commands.txt").read_text().splitlines()) == 2  # start, resume
     assert sorted(p.name for p in (tmp_path / "full" / "samples").iterdir()) == ["step_0000012.mp4",
                                                                                "step_0000024.mp4"]
 
