@@ -60,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
                               on_sample=lambda step, gen, target: report.write_sample(out, step, gen, target))
         checkpoint = train(run_cfg, args.data, out, resume=args.resume, callbacks=callbacks,
                            code_version=report.code_version())
-    if rank0 and (out / METRICS_FILE).is_file():
-        report.write_loss_curve(out / METRICS_FILE, out / "loss_curve.png")
-    print(f"checkpoint: {checkpoint}")
+    if rank0:
+        if (out / METRICS_FILE).is_file():
+            report.write_loss_curve(out / METRICS_FILE, out / "loss_curve.png")
+        print(f"checkpoint: {checkpoint}")
     return 0
