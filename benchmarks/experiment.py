@@ -1,0 +1,232 @@
+"""The simulated benchmark behind the paper's tables: data, equal-budget training of the variants,
+held-out evaluation, and a markdown report with frame strips.
+
+    python benchmarks/experiment.py [--quick] [--work DIR] [--out DIR] [--steps N] [--seeds 0 1 2]
+
+Stages, each an `h2r` command (printed, recorded in the report, skipped when its output exists):
+`h2r simdata` -> `h2r prepare` once per robot signal (nominal, raw, logged) -> `h2r train` per
+(train signal, layout, seed) -> `h2r eval` on the held-out clips of each variant's test signal.
+
+Variants (paper Table 1, Table 2 and the oracle-state diagnostic; same steps, batch and seeds):
+
+    state           nominal -> nominal, numeric state through AdaLN
+    mesh_raw        raw     -> raw,     robot mesh rendered from the raw actions
+    mesh_nominal    nominal -> nominal, robot mesh rendered from the nominal trajectory
+    mesh_depth      nominal -> nominal, mesh + end-effector and scene depth (the default model)
+    logged_logged   logged  -> logged,  mesh_depth on logged states (oracle)
+    logged_nominal  logged  -> nominal, the logged-state model tested on nominal renders
+
+The model-free baselines (static frame, composite) come with every evaluation, on its test clips. The
+moving-object mask of every evaluation excludes the robot rendered from the logged states (where the
+robot really is), so all variants are scored on the same pixels.
+Full run: 48 episodes at 64x112, 17-frame clips, the `tiny` preset (hours on 2 CPU cores).
+`--quick`: 3 episodes at 32x48, 9-frame clips, a 1-block model and 10 steps (minutes; a smoke test).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+REPO = Path(__file__).resolve().parent.parent
+SIGNALS = ("nominal", "raw", "logged")
+METRICS = (("psnr", "PSNR dB"), ("ssim", "SSIM"), ("psnr_moving", "moving-object PSNR dB"), ("lpips", "LPIPS"))
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    train_signal: str
+    layout: str
+    test_signal: str
+    label: str
+
+
+VARIANTS = (
+    Variant("state", "nominal", "state", "nominal", "state (AdaLN), nominal"),
+    Variant("mesh_raw", "raw", "mesh", "raw", "mesh, raw actions"),
+    Variant("mesh_nominal", "nominal", "mesh", "nominal", "mesh, nominal"),
+    Variant("mesh_depth", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal"),
+    Variant("logged_logged", "logged", "mesh_depth", "logged", "train logged / test logged (oracle)"),
+    Variant("logged_nominal", "logged", "mesh_depth", "nominal", "train logged / test nominal"),
+)
+TABLES = (
+    ("Conditioning interface (paper Table 1)", ("state", "mesh_depth")),
+    ("Robot signal and depth (paper Table 2)", ("mesh_raw", "mesh_nominal", "mesh_depth")),
+    ("Oracle-state diagnostic (paper appendix)", ("mesh_depth", "logged_logged", "logged_nominal")),
+)
+
+
+@dataclass(frozen=True)
+class Scale:
+    episodes: int
+    episode_frames: int
+    size: str
+    clip_frames: int
+    heldout: float
+    config: str        # preset name, or "quick" for the small config written into the work folder
+    steps: int
+    workers: int       # simdata processes
+
+
+FULL = Scale(episodes=48, episode_frames=96, size="64x112", clip_frames=17, heldout=0.1, config="tiny", steps=1500,
+             workers=2)
+QUICK = Scale(episodes=3, episode_frames=20, size="32x48", clip_frames=9, heldout=0.5, config="quick", steps=10,
+              workers=1)
+QUICK_CONFIG = {"preset": "tiny",
+                "model": {"frames": 9, "height": 32, "width": 48, "dim": 32, "depth": 1, "heads": 2},
+                "train": {"batch_size": 2, "warmup_steps": 2, "eval_every": 1000, "sample_every": 1000}}
+
+
+class Runner:
+    """Runs `h2r` commands, skipping those whose output exists, and records them for the report."""
+
+    def __init__(self, threads: int | None):
+        self.commands: list[str] = []
+        self.threads = threads
+
+    def h2r(self, args: list[str], output: Path) -> float:
+        command = "h2r " + shlex.join(args)
+        if command not in self.commands:
+            self.commands.append(command)
+        if output.exists():
+            print(f"exists, skipped: {output}", flush=True)
+            return 0.0
+        print(command, flush=True)
+        env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+        if self.threads:
+            env["OMP_NUM_THREADS"] = str(self.threads)
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "h2r", *args], check=True, env=env, cwd=REPO)
+        return time.perf_counter() - start
+
+
+def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, robot: str) -> dict:
+    """All stages; returns {variant: {seed: eval results}} plus training wall times."""
+    config = scale.config
+    if config == "quick":
+        config = str(work / "quick_config.json")
+        work.mkdir(parents=True, exist_ok=True)
+        Path(config).write_text(json.dumps(QUICK_CONFIG, indent=2) + "\n")
+    episodes = work / "episodes"
+    runner.h2r(["simdata", "-o", str(episodes), "--episodes", str(scale.episodes), "--robot", robot,
+                "--size", scale.size, "--frames", str(scale.episode_frames), "--seed", "1", "--workers",
+                str(scale.workers)], episodes)
+    for signal in SIGNALS:
+        runner.h2r(["prepare", str(episodes), "-o", str(work / f"clips_{signal}"), "--frames", str(scale.clip_frames),
+                    "--size", scale.size, "--signal", signal, "--heldout", str(scale.heldout)],
+                   work / f"clips_{signal}" / "summary.json")
+    timings = work / "train_wall_s.json"  # kept across reruns that reuse finished runs
+    train_s: dict[str, float] = json.loads(timings.read_text()) if timings.is_file() else {}
+    results: dict[str, dict[int, dict]] = {}
+    for v in VARIANTS:
+        results[v.name] = {}
+        for seed in seeds:
+            run = work / "runs" / f"{v.train_signal}_{v.layout}_s{seed}"
+            threads = ["--threads", str(runner.threads)] if runner.threads else []
+            wall = runner.h2r(["train", "--data", str(work / f"clips_{v.train_signal}"), "--config", config,
+                               "--layout", v.layout, "--steps", str(scale.steps), "--seed", str(seed),
+                               *threads, "-o", str(run)], run / "checkpoint" / "config.json")
+            if wall:
+                train_s[run.name] = wall
+                timings.write_text(json.dumps(train_s, indent=1) + "\n")
+            out = work / "eval" / f"{v.name}_s{seed}.json"
+            strip = ["--strip", str(work / "eval" / f"{v.name}_s{seed}.png")]
+            runner.h2r(["eval", "--model", str(run), "--data", str(work / f"clips_{v.test_signal}"),
+                        "--mask-data", str(work / "clips_logged"), "--seed", str(seed), *strip, "-o", str(out)], out)
+            results[v.name][seed] = json.loads(out.read_text())
+    return {"results": results, "train_s": train_s}
+
+
+def stat(values: list[float | None]) -> str:
+    """'mean ± sd' over seeds (sd only with several), '–' when missing."""
+    vals = [v for v in values if v is not None]
+    if not vals:
+        return "–"
+    return f"{np.mean(vals):.3f}" + (f" ± {np.std(vals, ddof=1):.3f}" if len(vals) > 1 else "")
+
+
+def metric_row(label: str, per_seed: list[dict], metrics: list[str]) -> str:
+    return "| " + label + " | " + " | ".join(stat([m["mean"].get(k) for m in per_seed]) for k in metrics) + " |"
+
+
+def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path, robot: str, wall_s: float) -> str:
+    """The markdown report; copies the first seed's frame strips into ``out``."""
+    results = run["results"]
+    first = results["mesh_depth"][seeds[0]]
+    metrics = [k for k, _ in METRICS if k in first["methods"]["model"]["mean"]]
+    header = "| variant | " + " | ".join(dict(METRICS)[k] for k in metrics) + " |\n" + "|---" * (len(metrics) + 1) + "|"
+    machine = (f"Machine: {platform.node()}, {platform.processor() or platform.machine()}, {os.cpu_count()} CPU "
+               f"cores, torch {torch.__version__}, Python {platform.python_version()}; load average at the end "
+               f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}; total wall time {wall_s / 60:.1f} min.")
+    setup = (f"Data: {scale.episodes} simulated `{robot}` episodes of {scale.episode_frames} frames at {scale.size}, "
+             f"{scale.clip_frames}-frame clips, held-out share {scale.heldout} by episode ({first['clips']} "
+             f"held-out clips, {first['clips_with_motion']} with moving-object pixels). Training: config "
+             f"`{scale.config}`, {scale.steps} steps, seeds {', '.join(map(str, seeds))} (mean ± sample sd over "
+             "seeds); sampling with each model's default steps, noise seed = training seed. Metrics: held-out "
+             "means (definitions in `worldmodel/metrics.py`): moving-object pixels differ from the static frame by "
+             f"> {first['moving_threshold']} levels, outside the logged-state robot render dilated by "
+             f"{first['robot_dilate_px']} px; PSNR capped at {first['psnr_cap_db']} dB. {first['lpips']}.")
+    lines = ["# Simulated benchmark: world-model variants and model-free baselines", "", machine, "", setup, ""]
+    for title, names in TABLES:
+        lines += [f"## {title}", "", header]
+        for name in names:
+            v = next(v for v in VARIANTS if v.name == name)
+            lines.append(metric_row(v.label, [r["methods"]["model"] for r in results[name].values()], metrics))
+        lines.append("")
+    lines += ["## Model-free baselines (on each test signal's held-out clips)", "", header]
+    for signal, name in (("nominal", "mesh_depth"), ("raw", "mesh_raw"), ("logged", "logged_logged")):
+        for method in ("static", "composite"):
+            evals = [r["methods"][method] for r in results[name].values()]
+            lines.append(metric_row(f"{method} ({signal} clips)", evals, metrics))
+    strips = (f"## Frame strips (held-out clip `{first['strip']['clip']}`, seed {seeds[0]}; rows: target, "
+              "model, static, composite)")
+    lines += ["", "A model that does not beat the composite on moving-object PSNR has not learned scene response.", "",
+              strips, ""]
+    out.mkdir(parents=True, exist_ok=True)
+    for v in VARIANTS:
+        png = Path(results[v.name][seeds[0]]["strip"]["png"])
+        (out / f"strip_{v.name}.png").write_bytes(png.read_bytes())
+        lines.append(f"**{v.label}**  \n![{v.name}](results/strip_{v.name}.png)\n")
+    lines += ["## Training wall time (s)", ""] + [f"- {k}: {s:.0f}" for k, s in run["train_s"].items()]
+    lines += ["", "## Commands", "", "```"] + runner.commands + ["```", ""]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="tiny data, a 1-block model and 10 steps per variant")
+    p.add_argument("--work", type=Path, default=REPO / "data" / "experiment", help="data and runs folder")
+    p.add_argument("--out", type=Path, help="report folder (default docs/, or WORK/report with --quick)")
+    p.add_argument("--steps", type=int, help="training steps per variant (default 1500, 10 with --quick)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
+    p.add_argument("--robot", default="panda_inspire", help="simulated robot (default panda_inspire)")
+    p.add_argument("--threads", type=int, help="torch threads per training run")
+    args = p.parse_args()
+    scale = QUICK if args.quick else FULL
+    if args.steps:
+        scale = Scale(**{**scale.__dict__, "steps": args.steps})
+    out = args.out or (args.work / "report" if args.quick else REPO / "docs")
+    runner = Runner(args.threads)
+    start = time.perf_counter()
+    run = run_experiment(args.work, scale, args.seeds, runner, args.robot)
+    text = report(run, args.seeds, scale, runner, out / "results", args.robot, time.perf_counter() - start)
+    (out / "results.md").write_text(text)
+    json_path = out / "results" / "experiment.json"
+    json_path.write_text(json.dumps({"scale": scale.__dict__, "seeds": args.seeds, **run}, indent=1) + "\n")
+    print(f"wrote {out / 'results.md'} and {json_path}")
+
+
+if __name__ == "__main__":
+    main()
