@@ -23,6 +23,7 @@ from h2r import __version__
 from h2r.batch import verify_clip
 from h2r.errors import H2RError
 from h2r.formats.trajectory import Trajectory, load_trajectory
+from h2r.formats.video import even_size
 from h2r.io import atomic_dir, save_json
 
 VIDEO_KEY = "observation.images.main"
@@ -58,7 +59,10 @@ def converted_clips(out_dir: str | os.PathLike) -> tuple[list[Path], list[str]]:
     valid, skipped = [], []
     for folder in candidates:
         problem = verify_clip(folder, expect_video=False)
-        (skipped.append(f"{folder.name}: {problem}") if problem else valid.append(folder))
+        if problem:
+            skipped.append(f"{folder.name}: {problem}")
+        else:
+            valid.append(folder)
     if not valid:
         raise H2RError(f"{out_dir}: no converted clips (folders with report.json); run `h2r convert-batch` first")
     return valid, skipped
@@ -110,14 +114,14 @@ def _stats(values: np.ndarray) -> dict[str, list]:
 
 
 def _info(clips: list[_Clip], tasks: list[str], total_frames: int, video_source: str) -> dict[str, Any]:
-    trajectory, (H, W) = clips[0].trajectory, clips[0].meta["image_size"]
+    trajectory, (H, W) = clips[0].trajectory, even_size(*clips[0].meta["image_size"])  # as the mp4s are written
     fps = trajectory.fps
     vector = {"dtype": "float32", "shape": [len(trajectory.joint_names)], "names": list(trajectory.joint_names),
               "fps": fps}
     scalar = {"dtype": "int64", "shape": [1], "names": None, "fps": fps}
     return {
-        "codebase_version": "v3.0", "robot_type": trajectory.robot, "fps": int(round(fps)) if fps == round(fps)
-        else fps, "total_episodes": len(clips), "total_frames": total_frames, "total_tasks": len(tasks),
+        "codebase_version": "v3.0", "robot_type": trajectory.robot, "fps": int(fps) if fps.is_integer() else fps,
+        "total_episodes": len(clips), "total_frames": total_frames, "total_tasks": len(tasks),
         "chunks_size": CHUNKS_SIZE, "data_files_size_in_mb": 100, "video_files_size_in_mb": 200,
         "data_path": DATA_PATH, "video_path": VIDEO_PATH, "splits": {"train": f"0:{len(clips)}"},
         "features": {
