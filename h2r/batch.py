@@ -235,6 +235,7 @@ def run_batch(jobs: Sequence[Job], out_dir: str | os.PathLike, cfg: ConvertConfi
         if on_result:
             on_result({"clip_id": job.clip_id, "input": job.input, "status": "skipped"})
     args = (str(out_dir), cfg, loader_options)
+    workers = min(workers, max(1, len(todo)))
     results = _run_ray(todo, args, workers, address) if engine == "ray" else _run_local(todo, args, workers)
     done = failed = 0
     for record in results if todo else ():

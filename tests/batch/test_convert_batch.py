@@ -47,7 +47,7 @@ def batch_out(clips_dir, tmp_path_factory) -> tuple[Path, int, str]:
     """Six clips (one corrupt) converted with two local workers: (output folder, exit code, stderr)."""
     out = tmp_path_factory.mktemp("batch") / "out"
     proc = subprocess.run([sys.executable, "-m", "h2r", "convert-batch", str(clips_dir), "-o", str(out),
-                           "--no-generate", "--workers", "2"], capture_output=True, text=True, timeout=600)
+                           "--no-generate", "--workers", "2"], capture_output=True, text=True, timeout=600, check=False)
     return out, proc.returncode, proc.stderr
 
 
