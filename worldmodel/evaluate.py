@@ -80,9 +80,8 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
              on_clip: OnClip | None = None, mask_dir: str | os.PathLike | None = None) -> dict[str, Any]:
     """Per-clip and mean metrics of the model (when given) and the baselines on ``split``'s clips.
 
-    ``mask_dir``: clips of the same names whose ``robot_rgb`` defines the robot pixels of the mask.
-
-    ``on_clip(name, videos)`` receives the target (``"target"``) and every method's video of each clip.
+    ``on_clip(name, videos)`` receives the target (``"target"``) and every method's video of each clip;
+    ``mask_dir`` holds clips of the same names whose ``robot_rgb`` gives the mask's robot pixels.
     The result is JSON-ready (NaN written as ``None``).
     """
     paths = ClipDataset(clips_dir, split, LAYOUTS["mesh"]).paths  # the baselines need robot_rgb
@@ -108,7 +107,8 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
             on_clip(path.stem, {"target": clip["video"], **videos})
     return _json_ready({
         "split": split, "clips": len(paths), "seed": seed, "steps": steps, "frames": frames,
-        "mask_robot_from": str(mask_dir) if mask_dir else "the evaluated clips", "moving_threshold": MOVING_THRESHOLD, "robot_dilate_px": ROBOT_DILATE_PX, "psnr_cap_db": PSNR_CAP_DB,
+        "mask_robot_from": str(mask_dir) if mask_dir else "the evaluated clips",
+        "moving_threshold": MOVING_THRESHOLD, "robot_dilate_px": ROBOT_DILATE_PX, "psnr_cap_db": PSNR_CAP_DB,
         "lpips": lpips_note, "moving_fraction": motion,
         "clips_with_motion": sum(v > 0 for v in motion.values()),
         "methods": {m: {"mean": _means(scores), "clips": scores} for m, scores in per_clip.items()},
