@@ -40,6 +40,7 @@ import numpy as np
 import torch
 
 REPO = Path(__file__).resolve().parent.parent
+RESULTS = REPO / "benchmarks" / "results" / "experiment.json"
 SIGNALS = ("nominal", "raw", "logged")
 METRICS = (("psnr", "PSNR dB"), ("ssim", "SSIM"), ("psnr_moving", "moving-object PSNR dB"), ("lpips", "LPIPS"))
 
@@ -208,7 +209,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="tiny data, a 1-block model and 10 steps per variant")
     p.add_argument("--work", type=Path, default=REPO / "data" / "experiment", help="data and runs folder")
-    p.add_argument("--out", type=Path, help="report folder (default docs/, or WORK/report with --quick)")
+    p.add_argument("--out", type=Path, help="report folder (default docs/, or WORK/report with --quick); the "
+                   "JSON goes to OUT/results/, or to benchmarks/results/experiment.json for a full run into docs/")
     p.add_argument("--steps", type=int, help="training steps per variant (default 1500, 10 with --quick)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
     p.add_argument("--robot", default="panda_inspire", help="simulated robot (default panda_inspire)")
@@ -223,8 +225,9 @@ def main() -> None:
     run = run_experiment(args.work, scale, args.seeds, runner, args.robot)
     text = report(run, args.seeds, scale, runner, out / "results", args.robot, time.perf_counter() - start)
     (out / "results.md").write_text(text)
-    json_path = out / "results" / "experiment.json"
+    json_path = out / "results" / "experiment.json" if args.quick or args.out else RESULTS
     json_path.write_text(json.dumps({"scale": scale.__dict__, "seeds": args.seeds, **run}, indent=1) + "\n")
+    print(text.split("## Frame strips")[0])
     print(f"wrote {out / 'results.md'} and {json_path}")
 
 
