@@ -191,6 +191,21 @@ def _run_local(jobs: list[Job], args: tuple, workers: int) -> Iterator[dict[str,
                        "error": f"worker process died ({type(exc).__name__})", "timings_s": {}}
 
 
+def _start_ray(ray: Any, address: str | None, workers: int) -> None:
+    """Connect to ``address`` or start a local instance; a local start that times out (Ray waits a
+    fixed 30 s for its raylet, which a loaded machine can exceed) is tried once more."""
+    attempts = 1 if address else 2
+    for attempt in range(1, attempts + 1):
+        try:
+            ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False,
+                     log_to_driver=False)  # Ray gives each 1-CPU task OMP_NUM_THREADS=1
+            return
+        except Exception as exc:  # Ray raises a bare Exception for a startup timeout
+            ray.shutdown()
+            if attempt == attempts or "timed out during startup" not in str(exc):
+                raise H2RError(f"Ray did not start ({str(exc).splitlines()[0]})") from None
+
+
 def _run_ray(jobs: list[Job], args: tuple, workers: int, address: str | None) -> Iterator[dict[str, Any]]:
     try:
         import ray
@@ -198,8 +213,7 @@ def _run_ray(jobs: list[Job], args: tuple, workers: int, address: str | None) ->
         raise H2RError("--engine ray needs Ray; pip install 'h2r[ray]' or use --engine local") from None
     started = not ray.is_initialized()
     if started:
-        ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False,
-                 log_to_driver=False)  # Ray gives each 1-CPU task OMP_NUM_THREADS=1
+        _start_ray(ray, address, workers)
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(convert_job)
         pending = [remote.remote(job, *args) for job in jobs]
