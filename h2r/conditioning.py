@@ -38,6 +38,6 @@ def model_conditions(robot: Robot, q: np.ndarray, T_cam_base: np.ndarray, camera
     conditions = {"static_rgb": np.repeat(static, T, axis=0) if len(static) == 1 else static,
                   "robot_rgb": streams.rgb, "eef_depth": encode_depth(streams.eef_depth_m)}
     if scene_depth_m is not None:
-        depth = resize_frames(np.asarray(scene_depth_m, dtype=np.float32), height, width, nearest=True)
+        depth = resize_frames(np.asarray(scene_depth_m, dtype=np.float32), height, width, mode="nearest")
         conditions["scene_depth"] = encode_depth(np.repeat(depth, T, axis=0) if len(depth) == 1 else depth)
     return conditions, state_vector(robot, q)

@@ -5,10 +5,15 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+INTERPOLATION = {"area": cv2.INTER_AREA, "nearest": cv2.INTER_NEAREST, "cubic": cv2.INTER_CUBIC}
 
-def resize_frames(frames: np.ndarray, height: int, width: int, nearest: bool = False) -> np.ndarray:
-    """Resize (T, H, W[, C]) frames to (T, height, width[, C]): area averaging, or nearest (depth, labels)."""
+
+def resize_frames(frames: np.ndarray, height: int, width: int, mode: str = "area") -> np.ndarray:
+    """Resize (T, H, W[, C]) frames to (T, height, width[, C]).
+
+    ``mode``: ``area`` (averaging; images being shrunk), ``nearest`` (depth, labels, masks) or
+    ``cubic`` (images being enlarged for viewing).
+    """
     if frames.shape[1:3] == (height, width):
         return frames
-    mode = cv2.INTER_NEAREST if nearest else cv2.INTER_AREA
-    return np.stack([cv2.resize(f, (width, height), interpolation=mode) for f in frames])
+    return np.stack([cv2.resize(f, (width, height), interpolation=INTERPOLATION[mode]) for f in frames])

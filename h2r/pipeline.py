@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from h2r import __version__
@@ -30,6 +29,7 @@ from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsBundle, save_streams
 from h2r.formats.trajectory import Trajectory, save_trajectory
 from h2r.formats.video import even_size, write_mp4
+from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
 from h2r.render_bundle import render_bundle
 from h2r.robots import DEFAULT_ROBOT, load_robot
@@ -132,8 +132,7 @@ def generate_stage(bundle: StreamsBundle, trajectory: Trajectory, clip: HandClip
                                          bundle.scene_depth if clip.depth is not None else None, height, width,
                                          T_world_cam)
     video = generate(model, conditions, state=state if model.layout.uses_state else None, steps=steps, seed=seed)
-    H, W = bundle.robot_rgb.shape[1:3]
-    resized = np.stack([cv2.resize(f, (W, H), interpolation=cv2.INTER_CUBIC) for f in video])
+    resized = resize_frames(video, *bundle.robot_rgb.shape[1:3], mode="cubic")
     info = {"model": str(model_path), "layout": model.layout.name, "native_size": [height, width],
             "steps": steps or default_steps(model), "seed": seed, "train_step": getattr(model, "step", None)}
     return resized, info
@@ -155,16 +154,11 @@ def preview_frames(panels: list[np.ndarray]) -> np.ndarray:
     """Side-by-side frames of equally long videos, each scaled to a common even height."""
     H, W = panels[0].shape[1:3]
     h, w = even_size(PREVIEW_PANEL_HEIGHT, PREVIEW_PANEL_HEIGHT * W / H)
-    resized = [np.stack([cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA) for f in p]) for p in panels]
-    return np.concatenate(resized, axis=2)
+    return np.concatenate([resize_frames(p, h, w) for p in panels], axis=2)
 
 
 def _display_size(frames: np.ndarray) -> np.ndarray:
-    H, W = frames.shape[1:3]
-    h, w = even_size(H, W)
-    if (h, w) == (H, W):
-        return frames
-    return np.stack([cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA) for f in frames])
+    return resize_frames(frames, *even_size(*frames.shape[1:3]))
 
 
 def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: ConvertConfig = ConvertConfig(),

@@ -43,8 +43,8 @@ def static_context(clip: HandClip, camera: Camera) -> tuple[np.ndarray, np.ndarr
                                                                                           clip_camera(clip))
     size = camera.size
     rgb = resize_frames(clip.rgb, *size)
-    mask = resize_frames(hand_mask.astype(np.uint8), *size, nearest=True).astype(bool)
-    depth = None if clip.depth is None else resize_frames(clip.depth, *size, nearest=True)
+    mask = resize_frames(hand_mask.astype(np.uint8), *size, mode="nearest").astype(bool)
+    depth = None if clip.depth is None else resize_frames(clip.depth, *size, mode="nearest")
     if is_moving(clip.T_world_cam):
         if depth is None:
             raise H2RError("a moving-camera clip needs depth for TSDF fusion of the static scene; "

@@ -5,10 +5,16 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from h2r.cli._common import parse_size, print_json, progress_bar
 from h2r.cli.retarget import MODES, base_pose
 from h2r.formats.hand_clip import SIDES
+
+if TYPE_CHECKING:
+    from h2r.pipeline import ConvertConfig
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -19,12 +25,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "robot video with the world model. Writes robot_video.mp4, composite.mp4, preview.mp4, "
                     "streams/, trajectory.npz and report.json into OUT_DIR.")
     p.add_argument("input", help="hand clip .npz, DexYCB camera folder, HO-3D sequence folder or video file")
-    p.add_argument("--robot", default="panda_inspire", help="robot name (see `h2r robots`) or robot .yaml file")
     p.add_argument("-o", "--output", help="output directory (default: out/<input name>)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output directory")
-    p.add_argument("--mode", choices=MODES, default="trajectory", help="retargeting solver (default trajectory)")
     p.add_argument("--base-pose", metavar="V,V,...", help="robot base in the camera frame: x,y,z,roll,pitch,yaw "
                                                           "or 16 numbers of a 4x4 (default: automatic)")
+    p.add_argument("--depth", help="videos only: folder of 16-bit depth PNGs (millimetres), one per frame")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary on stdout")
+    add_conversion_options(p)
+    p.set_defaults(func=run)
+
+
+def add_conversion_options(p: argparse.ArgumentParser) -> None:
+    """The options of one conversion, shared by ``convert`` and ``convert-batch``."""
+    p.add_argument("--robot", default="panda_inspire", help="robot name (see `h2r robots`) or robot .yaml file")
+    p.add_argument("--mode", choices=MODES, default="trajectory", help="retargeting solver (default trajectory)")
     p.add_argument("--nominalize", action="store_true",
                    help="replay the retargeted joints through the robot-only MuJoCo controller before rendering")
     p.add_argument("--size", type=parse_size, help="stream size HxW (default: the input's image size)")
@@ -32,10 +46,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--model", help="world-model checkpoint (default: the one shipped in checkpoints/default)")
     p.add_argument("--steps", type=int, help="sampling steps (default: the model's)")
     p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
-    p.add_argument("--depth", help="videos only: folder of 16-bit depth PNGs (millimetres), one per frame")
     p.add_argument("--side", choices=SIDES, default="right", help="videos only: which hand (default right)")
-    p.add_argument("--json", action="store_true", help="print a machine-readable summary on stdout")
-    p.set_defaults(func=run)
+
+
+def conversion_config(args: argparse.Namespace, T_cam_base: np.ndarray | None = None) -> ConvertConfig:
+    """The ``ConvertConfig`` that the options of ``add_conversion_options`` describe."""
+    from h2r.pipeline import ConvertConfig
+
+    return ConvertConfig(robot=args.robot, mode=args.mode, nominalize=args.nominalize, size=args.size,
+                         T_cam_base=None if T_cam_base is None else tuple(map(tuple, T_cam_base.tolist())),
+                         generate=not args.no_generate, model=args.model, steps=args.steps, seed=args.seed)
 
 
 class _StageBars:
@@ -57,12 +77,9 @@ class _StageBars:
 
 
 def run(args: argparse.Namespace) -> int:
-    from h2r.pipeline import ConvertConfig, convert
+    from h2r.pipeline import convert
 
-    T_cam_base = base_pose(args.base_pose)
-    cfg = ConvertConfig(robot=args.robot, mode=args.mode, nominalize=args.nominalize, size=args.size,
-                        T_cam_base=None if T_cam_base is None else tuple(map(tuple, T_cam_base.tolist())),
-                        generate=not args.no_generate, model=args.model, steps=args.steps, seed=args.seed)
+    cfg = conversion_config(args, base_pose(args.base_pose))
     out = Path(args.output or Path("out") / Path(args.input.rstrip("/")).stem)
     bars = _StageBars()
     try:

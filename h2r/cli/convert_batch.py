@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from h2r.cli._common import parse_size, progress_bar
-from h2r.formats.hand_clip import SIDES
+from h2r.cli._common import progress_bar
+from h2r.cli.convert import add_conversion_options, conversion_config
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -17,28 +17,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "`h2r convert` does. OUT_DIR/manifest.jsonl records each clip's status, error and timings. "
                     "A rerun skips clips already converted and verified. Exit code 1 if any clip failed.")
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="clip file, folder of clips, DexYCB root, ...")
-    p.add_argument("--robot", default="panda_inspire", help="robot name (see `h2r robots`) or robot .yaml file")
     p.add_argument("-o", "--output", required=True, help="output folder (one subfolder per clip)")
     p.add_argument("--engine", choices=("local", "ray"), default="local",
                    help="local process pool (default) or a Ray cluster")
     p.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
     p.add_argument("--workers", type=int, default=1, help="parallel clips (local processes or Ray CPUs; default 1)")
-    p.add_argument("--size", type=parse_size, help="stream size HxW (default: each input's image size)")
-    p.add_argument("--no-generate", action="store_true", help="stop after the streams (no world model)")
-    p.add_argument("--model", help="world-model checkpoint (default: the one shipped in checkpoints/default)")
-    p.add_argument("--steps", type=int, help="sampling steps (default: the model's)")
-    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
-    p.add_argument("--side", choices=SIDES, default="right", help="videos only: which hand (default right)")
+    add_conversion_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from h2r.batch import discover, run_batch
-    from h2r.pipeline import ConvertConfig
 
     jobs = discover(args.inputs)
-    cfg = ConvertConfig(robot=args.robot, size=args.size, generate=not args.no_generate, model=args.model,
-                        steps=args.steps, seed=args.seed)
+    cfg = conversion_config(args)
     bar = progress_bar(len(jobs), "convert-batch", unit="clip")
 
     def on_result(record: dict) -> None:

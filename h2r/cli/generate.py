@@ -20,8 +20,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import cv2
-
     from h2r.errors import H2RError
     from h2r.formats.streams import load_streams
     from h2r.formats.video import even_size, write_mp4
@@ -38,11 +36,10 @@ def run(args: argparse.Namespace) -> int:
     height, width = model.config.height, model.config.width
     conditions = {"static_rgb": resize_frames(bundle.static_rgb, height, width),
                   "robot_rgb": resize_frames(bundle.robot_rgb, height, width),
-                  "eef_depth": encode_depth(resize_frames(bundle.eef_depth, height, width, nearest=True)),
-                  "scene_depth": encode_depth(resize_frames(bundle.scene_depth, height, width, nearest=True))}
+                  "eef_depth": encode_depth(resize_frames(bundle.eef_depth, height, width, mode="nearest")),
+                  "scene_depth": encode_depth(resize_frames(bundle.scene_depth, height, width, mode="nearest"))}
     video = generate(model, conditions, steps=args.steps, seed=args.seed, guidance=args.guidance)
     H, W = even_size(*bundle.robot_rgb.shape[1:3])
-    write_mp4(args.output, (cv2.resize(f, (W, H), interpolation=cv2.INTER_CUBIC) for f in video),
-              float(bundle.meta.get("fps", 16.0)))
+    write_mp4(args.output, resize_frames(video, H, W, mode="cubic"), float(bundle.meta.get("fps", 16.0)))
     print(f"wrote {len(video)} frames at {H}x{W} to {args.output}")
     return 0
