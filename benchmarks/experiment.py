@@ -2,6 +2,7 @@
 held-out evaluation, and a markdown report with frame strips.
 
     python benchmarks/experiment.py [--quick] [--work DIR] [--out DIR] [--steps N] [--seeds 0 1 2]
+                                    [--only VARIANT ...]
 
 Stages, each an `h2r` command (printed, recorded in the report, skipped when its output exists):
 `h2r simdata` -> `h2r prepare` once per robot signal (nominal, raw, logged) -> `h2r train` per
@@ -19,6 +20,8 @@ Variants (paper Table 1, Table 2 and the oracle-state diagnostic; same steps, ba
 The model-free baselines (static frame, composite) come with every evaluation, on its test clips. The
 moving-object mask of every evaluation excludes the robot rendered from the logged states (where the
 robot really is), so all variants are scored on the same pixels.
+`--only` trains and evaluates a subset and writes no report, so several processes can share the
+variants; a last run without it finds their outputs and writes the report.
 Full run: 48 episodes at 64x112, 17-frame clips, the `tiny` preset (hours on 2 CPU cores).
 `--quick`: 3 episodes at 32x48, 9-frame clips, a 1-block model and 10 steps (minutes; a smoke test).
 """
@@ -81,7 +84,7 @@ class Scale:
     workers: int       # simdata processes
 
 
-FULL = Scale(episodes=48, episode_frames=96, size="64x112", clip_frames=17, heldout=0.1, config="tiny", steps=1500,
+FULL = Scale(episodes=48, episode_frames=96, size="64x112", clip_frames=17, heldout=0.1, config="tiny", steps=1000,
              workers=2)
 QUICK = Scale(episodes=3, episode_frames=20, size="32x48", clip_frames=9, heldout=0.5, config="quick", steps=10,
               workers=1)
@@ -113,7 +116,8 @@ class Runner:
         return time.perf_counter() - start
 
 
-def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, robot: str) -> dict:
+def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, robot: str,
+                   only: tuple[str, ...] = ()) -> dict:
     """All stages; returns {variant: {seed: eval results}} plus training wall times."""
     config = scale.config
     if config == "quick":
@@ -132,6 +136,8 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
     train_s: dict[str, float] = json.loads(timings.read_text()) if timings.is_file() else {}
     results: dict[str, dict[int, dict]] = {}
     for v in VARIANTS:
+        if only and v.name not in only:
+            continue
         results[v.name] = {}
         for seed in seeds:
             run = work / "runs" / f"{v.train_signal}_{v.layout}_s{seed}"
@@ -211,10 +217,12 @@ def main() -> None:
     p.add_argument("--work", type=Path, default=REPO / "data" / "experiment", help="data and runs folder")
     p.add_argument("--out", type=Path, help="report folder (default docs/, or WORK/report with --quick); the "
                    "JSON goes to OUT/results/, or to benchmarks/results/experiment.json for a full run into docs/")
-    p.add_argument("--steps", type=int, help="training steps per variant (default 1500, 10 with --quick)")
+    p.add_argument("--steps", type=int, help="training steps per variant (default 1000, 10 with --quick)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
     p.add_argument("--robot", default="panda_inspire", help="simulated robot (default panda_inspire)")
     p.add_argument("--threads", type=int, help="torch threads per training run")
+    p.add_argument("--only", nargs="+", choices=[v.name for v in VARIANTS], default=(),
+                   help="run only these variants and write no report")
     args = p.parse_args()
     scale = QUICK if args.quick else FULL
     if args.steps:
@@ -222,7 +230,10 @@ def main() -> None:
     out = args.out or (args.work / "report" if args.quick else REPO / "docs")
     runner = Runner(args.threads)
     start = time.perf_counter()
-    run = run_experiment(args.work, scale, args.seeds, runner, args.robot)
+    run = run_experiment(args.work, scale, args.seeds, runner, args.robot, tuple(args.only))
+    if args.only:
+        print(f"finished {', '.join(args.only)}; rerun without --only for the report")
+        return
     text = report(run, args.seeds, scale, runner, out / "results", args.robot, time.perf_counter() - start)
     (out / "results.md").write_text(text)
     json_path = out / "results" / "experiment.json" if args.quick or args.out else RESULTS

@@ -51,12 +51,19 @@ def _temp_sibling(path: Path, suffix: str = "") -> Path:
     return Path(tmp)
 
 
+NPZ_COMPRESSLEVEL = 1  # zlib level: several times faster than numpy's default 6, files a little larger
+
+
 def save_npz(path: str | os.PathLike, arrays: Mapping[str, Any], compressed: bool = True) -> None:
-    """Write an ``.npz`` atomically (temporary file in the same folder, then rename)."""
+    """Write an ``.npz`` (readable by ``np.load``) atomically: temporary file in the same folder, then rename."""
     path = Path(path)
     tmp = _temp_sibling(path, ".npz")
     try:
-        (np.savez_compressed if compressed else np.savez)(tmp, **{k: np.asarray(v) for k, v in arrays.items()})
+        mode = zipfile.ZIP_DEFLATED if compressed else zipfile.ZIP_STORED
+        with zipfile.ZipFile(tmp, "w", mode, compresslevel=NPZ_COMPRESSLEVEL if compressed else None) as archive:
+            for key, value in arrays.items():
+                with archive.open(f"{key}.npy", "w", force_zip64=True) as member:
+                    np.lib.format.write_array(member, np.asarray(value), allow_pickle=False)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)

@@ -5,7 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 import trimesh
 
 from render.errors import RenderError
@@ -105,6 +104,8 @@ def decimate(part: MeshPart, max_faces: int) -> MeshPart:
         raise RenderError(f"max_faces must be at least 4, got {max_faces}")
     if part.num_faces <= max_faces:
         return part
+    import open3d as o3d  # slow to import; only needed when meshes are (re)built
+
     mesh = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(part.vertices.astype(np.float64)),
                                      o3d.utility.Vector3iVector(part.faces.copy()))
     mesh.vertex_colors = o3d.utility.Vector3dVector(part.vertex_rgb / 255.0)
@@ -116,6 +117,8 @@ def decimate(part: MeshPart, max_faces: int) -> MeshPart:
 
 def surface_deviation_m(original: MeshPart, simplified: MeshPart, quantile: float = 0.99) -> float:
     """The ``quantile`` of distances (metres) from the original vertices to the simplified surface."""
+    import open3d as o3d
+
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor(simplified.vertices), o3d.core.Tensor(simplified.faces.astype(np.uint32)))
     distance = scene.compute_distance(o3d.core.Tensor(original.vertices)).numpy()

@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 
 from render.camera import Camera
 from render.errors import RenderError
@@ -62,6 +61,8 @@ def fuse_tsdf(rgb: np.ndarray, depth_m: np.ndarray, T_world_cam: np.ndarray, cam
         if np.shape(hand_mask) != depth.shape:
             raise RenderError(f"hand_mask must be (T, H, W) = {depth.shape}, got {np.shape(hand_mask)}")
         depth = np.where(dilate(np.asarray(hand_mask, bool), config.mask_dilate_px), 0.0, depth).astype(np.float32)
+    import open3d as o3d  # slow to import; only moving-camera clips need it
+
     f32 = o3d.core.float32
     grid = o3d.t.geometry.VoxelBlockGrid(
         attr_names=("tsdf", "weight", "color"), attr_dtypes=(f32, f32, f32), attr_channels=((1), (1), (3)),

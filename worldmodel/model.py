@@ -4,6 +4,11 @@ The noisy video, the static RGB, an all-known inpainting mask and the layout's r
 concatenated on the channel axis, cut into space-time patches and embedded. Each block applies
 spatial attention (within a frame), temporal attention (along time at one patch position) and an
 MLP, all modulated by AdaLN-Zero from the noise level plus an optional per-frame state embedding.
+
+The network predicts the clean video as a residual on the static frame (x-prediction, which suits
+pixel-space patches wider than the model) and returns the flow velocity ``(z - x0_hat) / s``, with
+``s`` floored at ``MIN_SIGMA``. A per-pixel MLP over the full-resolution conditions refines the
+patch decoder's output, so sharp rendered edges need not pass through the patch bottleneck.
 """
 
 from __future__ import annotations
@@ -17,6 +22,9 @@ from torch.utils.checkpoint import checkpoint
 
 from worldmodel.config import TinyModelConfig
 from worldmodel.layouts import Layout, get_layout
+
+MIN_SIGMA = 0.05  # floor of the noise level when converting a clean-video prediction to a velocity
+PIXEL_HIDDEN = 32  # width of the per-pixel refinement MLP
 
 
 def sincos_1d(positions: torch.Tensor, dim: int) -> torch.Tensor:
@@ -96,6 +104,9 @@ class VideoDiT(nn.Module):
         self.final_norm = nn.LayerNorm(dim, elementwise_affine=False, eps=1e-6)
         self.final_ada = nn.Sequential(nn.SiLU(), nn.Linear(dim, 2 * dim))
         self.final = nn.Linear(dim, 3 * pt * p * p)
+        cond_channels = self.in_channels - 4  # static RGB and the rendered streams
+        self.pixel_mlp = nn.Sequential(nn.Conv3d(cond_channels + 3, PIXEL_HIDDEN, 1), nn.GELU(approximate="tanh"),
+                                       nn.Conv3d(PIXEL_HIDDEN, 3, 1))
         self._init_weights()
 
     def _init_weights(self) -> None:
@@ -106,7 +117,7 @@ class VideoDiT(nn.Module):
         weight = self.patch_embed.weight
         nn.init.xavier_uniform_(weight.view(weight.shape[0], -1))
         nn.init.zeros_(self.patch_embed.bias)
-        for module in [*(b.ada[-1] for b in self.blocks), self.final_ada[-1], self.final]:
+        for module in [*(b.ada[-1] for b in self.blocks), self.final_ada[-1], self.final, self.pixel_mlp[-1]]:
             nn.init.zeros_(module.weight)
             nn.init.zeros_(module.bias)
 
@@ -148,7 +159,10 @@ class VideoDiT(nn.Module):
         shift, scale = self.final_ada(c).unsqueeze(2).chunk(2, dim=-1)
         x = self.final(modulate(self.final_norm(x), shift, scale))  # (B, T', N, 3*pt*p*p)
         x = x.view(batch, t_, h_, w_, 3, pt, p, p).permute(0, 4, 1, 5, 2, 6, 3, 7)
-        return x.reshape(batch, 3, frames, height, width)
+        coarse = x.reshape(batch, 3, frames, height, width)
+        x0_hat = cond[:, :3] + coarse + self.pixel_mlp(torch.cat([cond, coarse], dim=1))
+        s = sigma.clamp(min=MIN_SIGMA).view(-1, 1, 1, 1, 1).to(z.dtype)
+        return (z - x0_hat) / s
 
     def _pos_embed(self, frames: int, rows: int, cols: int, device: torch.device) -> torch.Tensor:
         dim = self.config.dim

@@ -22,7 +22,8 @@ def write_mp4(path: str | os.PathLike, frames: Iterable[np.ndarray], fps: float)
     """Write RGB uint8 frames (H, W, 3), all one even size, as an H.264 mp4 at ``fps``, atomically."""
     with atomic_file(path, ".mp4") as tmp:
         with imageio.get_writer(tmp, format="FFMPEG", fps=float(fps), codec="libx264", quality=7,
-                                macro_block_size=1, ffmpeg_log_level="error") as writer:
+                                macro_block_size=1, ffmpeg_log_level="error",
+                                output_params=["-preset", "veryfast"]) as writer:
             for frame in frames:
                 writer.append_data(np.ascontiguousarray(frame, dtype=np.uint8))
 

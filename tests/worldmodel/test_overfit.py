@@ -12,7 +12,7 @@ from synthetic import push_clip, write_clips
 from worldmodel.checkpoint import load_checkpoint
 from worldmodel.config import RunConfig, TinyModelConfig, TrainConfig
 from worldmodel.data import load_clip
-from worldmodel.sample import generate
+from worldmodel.sample import generate, window_starts
 from worldmodel.train import train
 
 FRAMES, HEIGHT, WIDTH, SIZE = 8, 24, 32, 6
@@ -81,3 +81,19 @@ def test_swapping_the_robot_stream_moves_the_robot_and_keeps_far_pixels(trained)
     robot_pixels = video_swap[new_robot]
     assert np.abs(robot_pixels - np.array(push_clip(FRAMES, HEIGHT, WIDTH, PASS_ROW, 3.0)["robot_rgb"][new_robot])
                   ).mean() < 20.0
+
+
+def test_window_starts_cover_the_video_with_an_end_aligned_last_window():
+    assert window_starts(17, 17) == [0]
+    assert window_starts(34, 17) == [0, 17]
+    assert window_starts(40, 17) == [0, 17, 23]
+
+
+def test_long_videos_are_sampled_window_by_window(trained):
+    model, _, clips = trained
+    conditions = {k: clips[0][k] for k in STREAMS}
+    longer = {k: np.concatenate([v, v[:FRAMES - 3]]) for k, v in conditions.items()}
+    video = generate(model, longer, steps=4, seed=5)
+    assert video.shape[0] == 2 * FRAMES - 3
+    np.testing.assert_array_equal(video[:FRAMES], generate(model, conditions, steps=4, seed=5))
+    assert psnr(video[FRAMES:], clips[0]["video"][:FRAMES - 3]) > 15.0  # the end-aligned window is filled
