@@ -7,13 +7,15 @@ and ``total``), ``output`` (the clip folder, relative to ``OUT_DIR``). A rerun s
 verifies (`verify_clip`), so a killed batch resumes where it stopped.
 
 Engines: ``local`` (a ``spawn`` process pool: EGL rendering hangs in forked children) and ``ray``. Both
-run `convert_job` per clip; the world-model stage runs per clip inside its worker (each worker loads the
-checkpoint; it is not batched across clips). A worker process that dies (not a clip that fails) breaks the
+run `convert_job` per clip. Locally the world model is loaded once, in this process, and serves every
+worker (`h2r.model_server`): requests that arrive together are sampled in one batch on one device. On
+Ray each worker loads the checkpoint once and samples its own clips. A worker process that dies (not a clip that fails) breaks the
 local pool: the remaining clips are recorded as failed and a rerun retries them.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing
 import os
@@ -31,6 +33,7 @@ from h2r.datasets.ho3d import is_ho3d_sequence_dir
 from h2r.datasets.video import VIDEO_SUFFIXES
 from h2r.errors import H2RError
 from h2r.formats.streams import STREAMS
+from h2r.model_server import ModelServer, init_worker, worker_sampler
 from h2r.pipeline import ConvertConfig, default_model_path
 
 ENGINES = ("local", "ray")
@@ -124,13 +127,15 @@ def verify_clip(folder: str | os.PathLike, expect_video: bool) -> str | None:
     return None
 
 
-def _worker_threads(workers: int) -> None:
-    """Share the CPU cores among the worker processes (one torch/OpenMP pool each)."""
+def _init_worker(workers: int, server: tuple | None) -> None:
+    """Share the CPU cores among the worker processes (one torch/OpenMP pool each); join the model server."""
     import torch
 
     threads = max(1, (os.cpu_count() or 1) // max(1, workers))
     os.environ.setdefault("OMP_NUM_THREADS", str(threads))
     torch.set_num_threads(threads)
+    if server is not None:
+        init_worker(*server)
 
 
 def convert_job(job: Job, out_dir: str, cfg: ConvertConfig, loader_options: dict[str, Any]) -> dict[str, Any]:
@@ -144,7 +149,7 @@ def convert_job(job: Job, out_dir: str, cfg: ConvertConfig, loader_options: dict
     record: dict[str, Any] = {"clip_id": job.clip_id, "input": job.input, "status": "done", "error": None,
                               "timings_s": {}, "output": job.clip_id}
     try:
-        report = convert(job.input, out, cfg, overwrite=True, **loader_options)
+        report = convert(job.input, out, cfg, overwrite=True, sampler=worker_sampler(), **loader_options)
         record["timings_s"] = dict(report["timings_s"])
     except Exception as exc:  # a failing clip is recorded and must not stop the batch
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
@@ -178,9 +183,17 @@ def _append(out_dir: Path, record: dict[str, Any]) -> None:
         os.close(fd)
 
 
-def _run_local(jobs: list[Job], args: tuple, workers: int) -> Iterator[dict[str, Any]]:
+def _run_local(jobs: list[Job], args: tuple, workers: int, model_path: str | None) -> Iterator[dict[str, Any]]:
+    with contextlib.ExitStack() as stack:
+        server = stack.enter_context(ModelServer(model_path, workers)) if model_path else None
+        yield from _pool_results(jobs, args, workers, (server.slots, server.requests, server.replies)
+                                 if server else None)
+
+
+def _pool_results(jobs: list[Job], args: tuple, workers: int, server: tuple | None) -> Iterator[dict[str, Any]]:
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_threads, initargs=(workers,)) as pool:
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
+                             initargs=(workers, server)) as pool:
         futures = {pool.submit(convert_job, job, *args): job for job in jobs}
         for future in as_completed(futures):
             try:
@@ -238,7 +251,8 @@ def run_batch(jobs: Sequence[Job], out_dir: str | os.PathLike, cfg: ConvertConfi
         raise H2RError(f"--workers must be at least 1, got {workers}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    expect_video = cfg.generate and (cfg.model or default_model_path()) is not None
+    model_path = (cfg.model or default_model_path()) if cfg.generate else None
+    expect_video = model_path is not None
     todo = [job for job in jobs if verify_clip(out_dir / job.clip_id, expect_video) is not None]
     records = read_manifest(out_dir)
     for job in (job for job in jobs if job not in todo):
@@ -250,7 +264,8 @@ def run_batch(jobs: Sequence[Job], out_dir: str | os.PathLike, cfg: ConvertConfi
             on_result({"clip_id": job.clip_id, "input": job.input, "status": "skipped"})
     args = (str(out_dir), cfg, loader_options)
     workers = min(workers, max(1, len(todo)))
-    results = _run_ray(todo, args, workers, address) if engine == "ray" else _run_local(todo, args, workers)
+    results = (_run_ray(todo, args, workers, address) if engine == "ray"
+               else _run_local(todo, args, workers, str(model_path) if model_path and todo else None))
     done = failed = 0
     for record in results if todo else ():
         _append(out_dir, record)

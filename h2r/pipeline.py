@@ -14,6 +14,7 @@ into place), so a failure in a late stage leaves no partial output behind.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import time
 from collections.abc import Callable
@@ -113,29 +114,67 @@ def render_stage(trajectory: Trajectory, clip: HandClip, size: tuple[int, int] |
 
 
 def generate_stage(bundle: StreamsBundle, trajectory: Trajectory, clip: HandClip, model_path: str | os.PathLike,
-                   steps: int | None = None, seed: int = 0) -> tuple[np.ndarray, dict[str, Any]]:
+                   steps: int | None = None, seed: int = 0, sampler: Sampler | None = None
+                   ) -> tuple[np.ndarray, dict[str, Any]]:
     """The world model's robot video (T, H, W, 3) at the bundle's size, and what was run.
 
     The model samples at its own training resolution from conditions built exactly as for training
-    (``h2r.conditioning``); the result is resized to the bundle's size for viewing.
+    (``h2r.conditioning``); the result is resized to the bundle's size for viewing. ``sampler`` runs
+    the model (default: `local_sampler`, which loads it in this process).
     """
     from h2r.conditioning import model_conditions
-    from worldmodel.checkpoint import load_checkpoint
-    from worldmodel.sample import default_steps, generate
+    from worldmodel.checkpoint import read_meta
+    from worldmodel.config import model_config_from_dict
+    from worldmodel.layouts import get_layout
 
-    model = load_checkpoint(model_path)
-    height, width = model.config.height, model.config.width
+    meta = read_meta(model_path)
+    model_cfg = model_config_from_dict(meta["model"])
+    uses_state = get_layout(model_cfg.layout).uses_state
     robot = load_robot(trajectory.robot)
     camera = Camera(np.asarray(bundle.meta["K"]), *bundle.robot_rgb.shape[1:3])
     T_world_cam = clip.T_world_cam if bundle.meta.get("camera") == "moving" else None
     conditions, state = model_conditions(robot, trajectory.q, trajectory.T_cam_base, camera, bundle.static_rgb,
-                                         bundle.scene_depth if clip.depth is not None else None, height, width,
-                                         T_world_cam)
-    video = generate(model, conditions, state=state if model.layout.uses_state else None, steps=steps, seed=seed)
-    resized = resize_frames(video, *bundle.robot_rgb.shape[1:3], mode="cubic")
-    info = {"model": str(model_path), "layout": model.layout.name, "native_size": [height, width],
-            "steps": steps or default_steps(model), "seed": seed, "train_step": getattr(model, "step", None)}
+                                         bundle.scene_depth if clip.depth is not None else None, model_cfg.height,
+                                         model_cfg.width, T_world_cam)
+    sampled = (sampler or local_sampler(model_path))(conditions, state if uses_state else None, steps, seed)
+    resized = resize_frames(sampled.video, *bundle.robot_rgb.shape[1:3], mode="cubic")
+    info = {"model": str(model_path), "layout": model_cfg.layout, "native_size": [model_cfg.height, model_cfg.width],
+            "steps": sampled.steps, "seed": seed, "train_step": meta.get("step"), "served": sampled.served}
     return resized, info
+
+
+@dataclass(frozen=True)
+class Sampled:
+    """A sampler's result: the (T, H, W, 3) uint8 video at the model's size, the steps run, and how."""
+
+    video: np.ndarray
+    steps: int
+    served: str
+
+
+#: Runs the world model: ``sampler(conditions, state, steps, seed) -> Sampled``.
+Sampler = Callable[[dict[str, np.ndarray], np.ndarray | None, int | None, int], Sampled]
+
+
+@functools.lru_cache(maxsize=2)
+def _loaded_model(directory: Path) -> Any:
+    from worldmodel.checkpoint import load_checkpoint
+
+    return load_checkpoint(directory)
+
+
+def local_sampler(model_path: str | os.PathLike) -> Sampler:
+    """A sampler with the checkpoint loaded in this process (once per process and checkpoint)."""
+    from worldmodel.checkpoint import resolve
+    from worldmodel.sample import default_steps, generate
+
+    model = _loaded_model(resolve(model_path))
+
+    def sample(conditions: dict[str, np.ndarray], state: np.ndarray | None, steps: int | None, seed: int) -> Sampled:
+        video = generate(model, conditions, state=state, steps=steps, seed=seed)
+        return Sampled(video, steps or default_steps(model), "in process")
+
+    return sample
 
 
 def composite_video(bundle: StreamsBundle) -> np.ndarray:
@@ -162,8 +201,12 @@ def _display_size(frames: np.ndarray) -> np.ndarray:
 
 
 def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: ConvertConfig = ConvertConfig(),
-            overwrite: bool = False, progress: Progress = _noop, **loader_options: Any) -> dict[str, Any]:
-    """Run the whole pipeline on one input and write every output into ``out_dir``; returns the report."""
+            overwrite: bool = False, progress: Progress = _noop, sampler: Sampler | None = None,
+            **loader_options: Any) -> dict[str, Any]:
+    """Run the whole pipeline on one input and write every output into ``out_dir``; returns the report.
+
+    ``sampler`` runs the world model (default: loaded in this process; batch conversion passes one
+    that a shared model serves)."""
     timings: dict[str, float] = {}
     warnings: list[str] = []
 
@@ -200,7 +243,7 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
         if model_path is not None:
             progress("generate", None)
             video, generation = timed("generate", generate_stage, bundle, trajectory, clip, model_path, cfg.steps,
-                                      cfg.seed)
+                                      cfg.seed, sampler)
             write_mp4(tmp / "robot_video.mp4", _display_size(video), trajectory.fps)
             panels.append(video)
         write_mp4(tmp / "preview.mp4", preview_frames(panels), trajectory.fps)

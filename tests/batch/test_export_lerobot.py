@@ -81,3 +81,22 @@ def test_nothing_converted_is_a_one_line_error(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "no converted clips" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "dataset").exists()
+
+
+def test_batch_generation_is_served_by_one_model_and_matches_convert(tmp_path, tiny_checkpoint):
+    from h2r.pipeline import ConvertConfig, convert
+
+    write_clips(tmp_path / "clips", 3)
+    out = tmp_path / "out"
+    assert main(["convert-batch", str(tmp_path / "clips"), "-o", str(out), "--model", str(tiny_checkpoint),
+                 "--steps", "2", "--workers", "2"]) == 0
+    single = convert(tmp_path / "clips" / "clip_1.npz", tmp_path / "single",
+                     ConvertConfig(model=str(tiny_checkpoint), steps=2))
+    assert single["generate"]["served"] == "in process"
+    for clip_id in ("clip_0", "clip_1", "clip_2"):
+        generation = json.loads((out / clip_id / "report.json").read_text())["generate"]
+        assert generation["served"].startswith("shared model") and generation["steps"] == 2
+    batched, _ = read_mp4(out / "clip_1" / "robot_video.mp4")
+    alone, _ = read_mp4(tmp_path / "single" / "robot_video.mp4")
+    assert batched.shape == alone.shape == (FRAMES, H, W, 3)
+    assert np.abs(batched.astype(int) - alone).mean() < 1.0  # same model, conditions and seed
