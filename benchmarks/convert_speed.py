@@ -1,7 +1,8 @@
 """Benchmark: `h2r convert` on the shipped example clip, streams only and with the default model.
 
-Runs the pipeline in-process (imports and robot caches warm after a first untimed run), reports wall
-and CPU seconds per stage, and writes benchmarks/results/convert_speed.json.
+Times the command a user runs (`h2r convert ... -o OUT`, a fresh process: imports included, on-disk robot
+caches warm), and the pipeline in-process (imports and caches warm after a first untimed run) with wall
+and CPU seconds per stage; writes benchmarks/results/convert_speed.json.
 
     python benchmarks/convert_speed.py [--repeats 2]
 """
@@ -11,6 +12,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -30,6 +33,17 @@ def timed_convert(cfg: ConvertConfig) -> dict:
                 "stages_s": report["timings_s"], "generate": report["generate"]}
 
 
+def timed_cli(generate: bool) -> dict:
+    """The README's command in a fresh process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        command = [sys.executable, "-m", "h2r", "convert", str(EXAMPLE), "-o", str(Path(tmp) / "out"), "--json",
+                   *([] if generate else ["--no-generate"])]
+        wall = time.perf_counter()
+        done = subprocess.run(command, check=True, capture_output=True, text=True, cwd=ROOT,
+                              env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+        return {"wall_s": time.perf_counter() - wall, "stages_s": json.loads(done.stdout)["timings_s"]}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=2)
@@ -39,8 +53,11 @@ def main() -> None:
         variants["with_default_model"] = ConvertConfig()
     timed_convert(ConvertConfig(generate=False))  # warm-up: imports, mesh caches, IPOPT problem
     rows = {name: [timed_convert(cfg) for _ in range(args.repeats)] for name, cfg in variants.items()}
+    for name, cfg in list(variants.items()):
+        rows[f"{name}_cli"] = [timed_cli(cfg.generate) for _ in range(args.repeats)]
     result = {"clip": str(EXAMPLE.relative_to(ROOT)), "cpu_count": os.cpu_count(), "load_average": os.getloadavg(),
-              "targets_s": {"streams_only": 15.0, "with_default_model": 60.0},
+              "targets_s": {"streams_only": 15.0, "with_default_model": 60.0, "streams_only_cli": 15.0,
+                            "with_default_model_cli": 60.0},
               "best_wall_s": {name: min(r["wall_s"] for r in runs) for name, runs in rows.items()}, "runs": rows}
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(result, indent=2) + "\n")

@@ -33,6 +33,7 @@ import json
 import os
 import platform
 import shlex
+import shutil
 import subprocess
 import sys
 import time
@@ -44,6 +45,7 @@ import torch
 
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / "benchmarks" / "results" / "experiment.json"
+DEFAULT_MODEL = REPO / "checkpoints" / "default"
 SIGNALS = ("nominal", "raw", "logged")
 METRICS = (("psnr", "PSNR dB"), ("ssim", "SSIM"), ("psnr_moving", "moving-object PSNR dB"), ("lpips", "LPIPS"))
 
@@ -164,6 +166,46 @@ def stat(values: list[float | None]) -> str:
     return f"{np.mean(vals):.3f}" + (f" ± {np.std(vals, ddof=1):.3f}" if len(vals) > 1 else "")
 
 
+def paired_difference(a: dict, b: dict, key: str, draws: int = 2000) -> tuple[float, float, float, int]:
+    """Mean over clips of a[key] - b[key] (per-clip metrics of two methods on the same clips), with a 95%
+    bootstrap interval over clips (fixed resampling seed), and the number of clips with both values."""
+    names = [n for n in a if n in b and a[n].get(key) is not None and b[n].get(key) is not None]
+    diff = np.array([a[n][key] - b[n][key] for n in names])
+    if not len(diff):
+        return float("nan"), float("nan"), float("nan"), 0
+    means = diff[np.random.default_rng(0).integers(0, len(diff), (draws, len(diff)))].mean(axis=1)
+    return float(diff.mean()), float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975)), len(diff)
+
+
+# (statement, (variant, method), (variant, method), metric, margin the claim needs in that metric)
+CLAIMS = (
+    ("mesh + depth beats the state (AdaLN) baseline by >= 2 dB PSNR", ("mesh_depth", "model"),
+     ("state", "model"), "psnr", 2.0),
+    ("mesh + depth beats the static baseline on moving-object pixels", ("mesh_depth", "model"),
+     ("mesh_depth", "static"), "psnr_moving", 0.0),
+    ("mesh + depth beats the composite baseline on moving-object pixels", ("mesh_depth", "model"),
+     ("mesh_depth", "composite"), "psnr_moving", 0.0),
+    ("nominal mesh beats raw-action mesh (PSNR)", ("mesh_nominal", "model"), ("mesh_raw", "model"), "psnr", 0.0),
+    ("adding depth helps (mesh + depth vs mesh, PSNR)", ("mesh_depth", "model"), ("mesh_nominal", "model"),
+     "psnr", 0.0),
+    ("logged/logged (oracle) beats logged/nominal (PSNR)", ("logged_logged", "model"), ("logged_nominal", "model"),
+     "psnr", 0.0),
+    ("nominal/nominal beats logged/nominal (PSNR)", ("mesh_depth", "model"), ("logged_nominal", "model"),
+     "psnr", 0.0),
+)
+
+
+def claim_lines(results: dict, seed: int) -> list[str]:
+    """A markdown table: each claim's paired per-clip difference, its 95% interval, and whether it holds."""
+    lines = ["| claim | difference (95% CI over clips) | clips | holds |", "|---|---|---|---|"]
+    for text, (va, ma), (vb, mb), key, margin in CLAIMS:
+        a, b = results[va][seed]["methods"][ma]["clips"], results[vb][seed]["methods"][mb]["clips"]
+        mean, low, high, n = paired_difference(a, b, key)
+        verdict = ("yes" if low > margin else "no" if high < margin else "not resolved") if n else "–"
+        lines.append(f"| {text} | {mean:+.2f} ({low:+.2f} to {high:+.2f}) | {n} | {verdict} |")
+    return lines
+
+
 def metric_row(label: str, per_seed: list[dict], metrics: list[str]) -> str:
     return "| " + label + " | " + " | ".join(stat([m["mean"].get(k) for m in per_seed]) for k in metrics) + " |"
 
@@ -192,6 +234,11 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
             v = next(v for v in VARIANTS if v.name == name)
             lines.append(metric_row(v.label, [r["methods"]["model"] for r in results[name].values()], metrics))
         lines.append("")
+    lines += ["## The paper's claims at this scale (seed " f"{seeds[0]}; paired over held-out clips)", "",
+              "A claim holds when the whole 95% bootstrap interval of the paired difference clears its margin, "
+              "fails when the whole interval is below it, and is not resolved otherwise. The interval is over "
+              "clips, for one trained model per variant: it does not include the spread between training seeds.",
+              "", *claim_lines(results, seeds[0]), ""]
     lines += ["## Model-free baselines (on each test signal's held-out clips)", "", header]
     for signal, name in (("nominal", "mesh_depth"), ("raw", "mesh_raw"), ("logged", "logged_logged")):
         for method in ("static", "composite"):
@@ -211,6 +258,51 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
     return "\n".join(lines)
 
 
+def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale) -> Path:
+    """Copy the mesh_depth checkpoint of ``seed`` to checkpoints/default with a model card; its folder."""
+    name = f"nominal_mesh_depth_s{seed}"
+    source, target = work / "runs" / name / "checkpoint", DEFAULT_MODEL
+    meta = json.loads((source / "config.json").read_text())
+    evaluation = run["results"]["mesh_depth"][seed]
+    means = {m: evaluation["methods"][m]["mean"] for m in ("model", "static", "composite")}
+    rows = [f"| {m} | " + " | ".join(f"{means[m].get(k, float('nan')):.2f}" for k in ("psnr", "ssim", "psnr_moving"))
+            + " |" for m in means]
+    commands = [c for c in runner.commands if any(k in c for k in ("h2r simdata", "--signal nominal", f"runs/{name}"))]
+    params = sum(int(np.prod(t.shape)) for t in _safetensors_shapes(source / "model.safetensors"))
+    card = "\n".join([
+        "# Default world model (`h2r convert` without `--model`)", "",
+        f"Tiny pixel-space video DiT, layout `{meta['layout']}` (robot RGB + end-effector depth + scene depth, "
+        f"static RGB in the inpainting slot), {params / 1e6:.2f} M parameters, "
+        f"{meta['model']['frames']} frames at {meta['model']['height']}x{meta['model']['width']}; longer videos are "
+        "sampled in windows of that length. Trained from scratch on CPU by `benchmarks/experiment.py` (its "
+        "`mesh_depth` variant); `examples/train_default_model.sh` runs the same data and training commands.", "",
+        f"- **Data:** {scale.episodes} simulated `panda_inspire` table-top episodes (`h2r simdata`, seed 1) of "
+        f"{scale.episode_frames} frames, cut into {scale.clip_frames}-frame clips at {scale.size} rendered from the "
+        f"nominal trajectory (`h2r prepare --signal nominal`); {int(scale.heldout * 100)}% of episodes held out.",
+        f"- **Training:** {meta['step']} steps of batch {meta['train']['batch_size']}, AdamW lr "
+        f"{meta['train']['lr']}, EMA {meta['train']['ema_decay']}, seed {meta['train']['seed']}, 1 torch thread; "
+        f"{run['train_s'].get(name, float('nan')) / 60:.0f} min wall on a 2-core CPU shared with a second training run.",
+        f"- **Held-out metrics** ({evaluation['clips']} clips, {evaluation['clips_with_motion']} with moving-object "
+        "pixels; sampling with 20 Euler steps, seed 0):", "",
+        "| method | PSNR dB | SSIM | moving-object PSNR dB |", "|---|---|---|---|", *rows, "",
+        "Full comparison with the other variants: `docs/results.md`.", "", "## Commands", "", "```",
+        *commands, "```", ""])
+    if target.exists():
+        shutil.rmtree(target)
+    target.mkdir(parents=True)
+    for file in ("config.json", "model.safetensors"):
+        shutil.copy2(source / file, target / file)
+    (target / "MODEL_CARD.md").write_text(card)
+    return target
+
+
+def _safetensors_shapes(path: Path) -> list[tuple[int, ...]]:
+    from safetensors import safe_open
+
+    with safe_open(str(path), "np") as f:
+        return [tuple(f.get_slice(k).get_shape()) for k in f.keys()]
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="tiny data, a 1-block model and 10 steps per variant")
@@ -221,9 +313,13 @@ def main() -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
     p.add_argument("--robot", default="panda_inspire", help="simulated robot (default panda_inspire)")
     p.add_argument("--threads", type=int, help="torch threads per training run")
+    p.add_argument("--ship-default", action="store_true",
+                   help="copy the mesh_depth checkpoint (first seed) to checkpoints/default with a model card")
     p.add_argument("--only", nargs="+", choices=[v.name for v in VARIANTS], default=(),
                    help="run only these variants and write no report")
     args = p.parse_args()
+    if args.ship_default and (args.quick or args.only):
+        p.error("--ship-default needs the full experiment (no --quick, no --only)")
     scale = QUICK if args.quick else FULL
     if args.steps:
         scale = Scale(**{**scale.__dict__, "steps": args.steps})
@@ -240,6 +336,8 @@ def main() -> None:
     json_path.write_text(json.dumps({"scale": scale.__dict__, "seeds": args.seeds, **run}, indent=1) + "\n")
     print(text.split("## Frame strips")[0])
     print(f"wrote {out / 'results.md'} and {json_path}")
+    if args.ship_default:
+        print(f"default model: {ship_default(args.work, run, args.seeds[0], runner, scale)}")
 
 
 if __name__ == "__main__":
