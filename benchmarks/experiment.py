@@ -98,23 +98,28 @@ QUICK_CONFIG = {"preset": "tiny",
 class Runner:
     """Runs `h2r` commands, skipping those whose output exists, and records them for the report."""
 
-    def __init__(self, threads: int | None):
+    def __init__(self, threads: int | None, dry: bool = False):
         self.commands: list[str] = []
         self.threads = threads
+        self.dry = dry  # record commands whose output is missing, without running them
 
-    def h2r(self, args: list[str], output: Path) -> float:
+    def h2r(self, args: list[str], output: Path | bool, extra: tuple[str, ...] = ()) -> float:
+        """Run ``h2r args + extra`` unless ``output`` (a path, or whether it is done) exists; records ``args``."""
         command = "h2r " + shlex.join(args)
         if command not in self.commands:
             self.commands.append(command)
-        if output.exists():
-            print(f"exists, skipped: {output}", flush=True)
+        if output is True or (isinstance(output, Path) and output.exists()):
+            print(f"done, skipped: {command}", flush=True)
+            return 0.0
+        if self.dry:
+            print(f"not run (--report-only): {command}", flush=True)
             return 0.0
         print(command, flush=True)
         env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
         if self.threads:
             env["OMP_NUM_THREADS"] = str(self.threads)
         start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "h2r", *args], check=True, env=env, cwd=REPO)
+        subprocess.run([sys.executable, "-m", "h2r", *args, *extra], check=True, env=env, cwd=REPO)
         return time.perf_counter() - start
 
 
@@ -146,7 +151,8 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
             threads = ["--threads", str(runner.threads)] if runner.threads else []
             wall = runner.h2r(["train", "--data", str(work / f"clips_{v.train_signal}"), "--config", config,
                                "--layout", v.layout, "--steps", str(scale.steps), "--seed", str(seed),
-                               *threads, "-o", str(run)], run / "checkpoint" / "config.json")
+                               *threads, "-o", str(run)], _trained(run, scale.steps),
+                              ("--resume",) if (run / "checkpoint" / "train_state.safetensors").is_file() else ())
             if wall:
                 train_s[run.name] = wall
                 timings.write_text(json.dumps(train_s, indent=1) + "\n")
@@ -154,8 +160,15 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
             strip = ["--strip", str(work / "eval" / f"{v.name}_s{seed}.png")]
             runner.h2r(["eval", "--model", str(run), "--data", str(work / f"clips_{v.test_signal}"),
                         "--mask-data", str(work / "clips_logged"), "--seed", str(seed), *strip, "-o", str(out)], out)
-            results[v.name][seed] = json.loads(out.read_text())
+            if out.is_file():
+                results[v.name][seed] = json.loads(out.read_text())
     return {"results": results, "train_s": train_s}
+
+
+def _trained(run: Path, steps: int) -> bool:
+    """Whether ``run`` holds a checkpoint of its last step (a killed run is resumed, not evaluated)."""
+    config = run / "checkpoint" / "config.json"
+    return config.is_file() and json.loads(config.read_text()).get("step") == steps
 
 
 def stat(values: list[float | None]) -> str:
@@ -199,6 +212,9 @@ def claim_lines(results: dict, seed: int) -> list[str]:
     """A markdown table: each claim's paired per-clip difference, its 95% interval, and whether it holds."""
     lines = ["| claim | difference (95% CI over clips) | clips | holds |", "|---|---|---|---|"]
     for text, (va, ma), (vb, mb), key, margin in CLAIMS:
+        if seed not in results[va] or seed not in results[vb]:
+            lines.append(f"| {text} | not run yet | – | – |")
+            continue
         a, b = results[va][seed]["methods"][ma]["clips"], results[vb][seed]["methods"][mb]["clips"]
         mean, low, high, n = paired_difference(a, b, key)
         verdict = ("yes" if low > margin else "no" if high < margin else "not resolved") if n else "–"
@@ -207,6 +223,8 @@ def claim_lines(results: dict, seed: int) -> list[str]:
 
 
 def metric_row(label: str, per_seed: list[dict], metrics: list[str]) -> str:
+    if not per_seed:
+        return "| " + label + " | " + " | ".join("not run yet" for _ in metrics) + " |"
     return "| " + label + " | " + " | ".join(stat([m["mean"].get(k) for m in per_seed]) for k in metrics) + " |"
 
 
@@ -243,13 +261,14 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
     for signal, name in (("nominal", "mesh_depth"), ("raw", "mesh_raw"), ("logged", "logged_logged")):
         for method in ("static", "composite"):
             evals = [r["methods"][method] for r in results[name].values()]
-            lines.append(metric_row(f"{method} ({signal} clips)", evals, metrics))
+            if evals:
+                lines.append(metric_row(f"{method} ({signal} clips)", evals, metrics))
     strips = (f"## Frame strips (held-out clip `{first['strip']['clip']}`, seed {seeds[0]}; rows: target, "
               "model, static, composite)")
     lines += ["", "A model that does not beat the composite on moving-object PSNR has not learned scene response.", "",
               strips, ""]
     out.mkdir(parents=True, exist_ok=True)
-    for v in VARIANTS:
+    for v in (v for v in VARIANTS if seeds[0] in results[v.name]):
         png = Path(results[v.name][seeds[0]]["strip"]["png"])
         (out / f"strip_{v.name}.png").write_bytes(png.read_bytes())
         lines.append(f"**{v.label}**  \n![{v.name}](results/strip_{v.name}.png)\n")
@@ -258,10 +277,11 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
     return "\n".join(lines)
 
 
-def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale) -> Path:
-    """Copy the mesh_depth checkpoint of ``seed`` to checkpoints/default with a model card; its folder."""
+def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale, target: Path = DEFAULT_MODEL
+                 ) -> Path:
+    """Copy the mesh_depth checkpoint of ``seed`` to ``target`` (checkpoints/default) with a model card."""
     name = f"nominal_mesh_depth_s{seed}"
-    source, target = work / "runs" / name / "checkpoint", DEFAULT_MODEL
+    source = work / "runs" / name / "checkpoint"
     meta = json.loads((source / "config.json").read_text())
     evaluation = run["results"]["mesh_depth"][seed]
     means = {m: evaluation["methods"][m]["mean"] for m in ("model", "static", "composite")}
@@ -313,6 +333,8 @@ def main() -> None:
     p.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
     p.add_argument("--robot", default="panda_inspire", help="simulated robot (default panda_inspire)")
     p.add_argument("--threads", type=int, help="torch threads per training run")
+    p.add_argument("--report-only", action="store_true",
+                   help="write the report from the finished runs; list the missing ones as not run")
     p.add_argument("--ship-default", action="store_true",
                    help="copy the mesh_depth checkpoint (first seed) to checkpoints/default with a model card")
     p.add_argument("--only", nargs="+", choices=[v.name for v in VARIANTS], default=(),
@@ -324,7 +346,7 @@ def main() -> None:
     if args.steps:
         scale = Scale(**{**scale.__dict__, "steps": args.steps})
     out = args.out or (args.work / "report" if args.quick else REPO / "docs")
-    runner = Runner(args.threads)
+    runner = Runner(args.threads, dry=args.report_only)
     start = time.perf_counter()
     run = run_experiment(args.work, scale, args.seeds, runner, args.robot, tuple(args.only))
     if args.only:

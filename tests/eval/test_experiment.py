@@ -30,3 +30,29 @@ def test_quick_experiment_writes_the_report(tmp_path):
     assert len(runs) == 5  # logged mesh_depth trained once, tested on logged and nominal clips
     psnr = data["results"]["mesh_depth"]["0"]["methods"]["model"]["mean"]["psnr"]
     assert 0 < psnr < 100
+
+    again = subprocess.run([sys.executable, str(REPO / "benchmarks" / "experiment.py"), "--quick", "--work",
+                            str(tmp_path / "work"), "--out", str(tmp_path / "again"), "--report-only", "--threads", "1"],
+                           check=True, cwd=REPO, capture_output=True, text=True)
+    assert "not run" not in again.stdout  # everything was done: the report is rebuilt from the runs
+    assert (tmp_path / "again" / "results.md").read_text().split("Machine:")[1].split("\n", 1)[1] == \
+        text.split("Machine:")[1].split("\n", 1)[1]
+
+    experiment = _module(REPO / "benchmarks" / "experiment.py")
+    run = {"results": {v: {int(k): r for k, r in seeds.items()} for v, seeds in data["results"].items()},
+           "train_s": data["train_s"]}
+    runner = experiment.Runner(None)
+    runner.commands = text.split("```\n")[1].split("\n```")[0].splitlines()
+    card_dir = experiment.ship_default(tmp_path / "work", run, 0, runner, experiment.QUICK, tmp_path / "default")
+    assert sorted(p.name for p in card_dir.iterdir()) == ["MODEL_CARD.md", "config.json", "model.safetensors"]
+    card = (card_dir / "MODEL_CARD.md").read_text()
+    assert "mesh_depth" in card and f"{psnr:.2f}" in card and "h2r simdata" in card and "--signal nominal" in card
+
+
+def _module(path: Path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("experiment", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
