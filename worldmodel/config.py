@@ -74,7 +74,7 @@ ModelConfig = TinyModelConfig | WanModelConfig
 class TrainConfig:
     """Optimisation, logging and checkpointing settings."""
 
-    steps: int = 3000
+    steps: int = 1000
     batch_size: int = 4       # per process and micro-step
     grad_accum: int = 1       # micro-steps per optimizer step
     lr: float = 5e-4
@@ -105,8 +105,8 @@ class RunConfig:
 
 
 PRESETS: dict[str, RunConfig] = {
-    # 1.9M parameters; 3000 steps of batch 4 at 17x64x112 take about 50 min on 2 otherwise idle CPU
-    # cores (0.93 s/step measured by benchmarks/worldmodel_speed.py), plus evaluation and samples.
+    # 1.9M parameters; 1000 steps of batch 4 at 17x64x112 at one torch thread: 1.75-3 s/step on this
+    # 2-core CPU depending on its load (benchmarks/worldmodel_speed.py), i.e. 30-60 min plus evaluations.
     "tiny": RunConfig(TinyModelConfig(), TrainConfig()),
     "wan14b": RunConfig(
         WanModelConfig(),

@@ -19,7 +19,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--config", default="tiny", help="preset (tiny, wan14b) or a YAML/JSON file (default tiny)")
     p.add_argument("-o", "--output", required=True, metavar="RUN_DIR", help="run folder")
     p.add_argument("--resume", action="store_true", help="continue RUN_DIR from its last checkpoint")
-    p.add_argument("--steps", type=int, help="training steps (tiny default: 3000, about 1 h on 2 cores)")
+    p.add_argument("--steps", type=int, help="training steps (tiny default: 1000, 30-60 min on 2 cores)")
     p.add_argument("--layout", choices=("mesh", "mesh_depth", "state"), help="conditioning layout (default mesh_depth)")
     p.add_argument("--batch-size", type=int, help="clips per step and process")
     p.add_argument("--lr", type=float, help="peak learning rate")
