@@ -154,3 +154,23 @@ def test_example_clip_streams_only(tmp_path):
     assert _convert(str(EXAMPLE), "-o", str(out), "--no-generate") == 0
     video, fps = read_mp4(out / "composite.mp4")
     assert video.shape[0] == 81 and fps == pytest.approx(16.0)
+
+
+@pytest.mark.slow
+def test_example_clip_with_the_default_model(tmp_path):
+    """The README's main command with the shipped model: the generated robot is where the rendered one is."""
+    from h2r.pipeline import default_model_path
+
+    if default_model_path() is None:
+        pytest.skip("no checkpoints/default in this checkout")
+    out = tmp_path / "example"
+    assert main(["convert", str(EXAMPLE), "--robot", "panda_inspire", "-o", str(out)]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["generate"]["model"] == str(default_model_path()) and not report["warnings"]
+    video, fps = read_mp4(out / "robot_video.mp4")
+    composite, _ = read_mp4(out / "composite.mp4")
+    assert video.shape == composite.shape and video.shape[0] == 81 and fps == pytest.approx(16.0)
+    bundle = load_streams(out / "streams")
+    robot = bundle.robot_seg >= 0  # (T, H, W)
+    change = np.abs(video.astype(float) - bundle.static_rgb).mean(axis=-1)  # what the model changed
+    assert change[robot].mean() > 2.0 * change[~robot].mean()
