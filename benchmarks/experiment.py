@@ -105,7 +105,7 @@ class Runner:
 
     def h2r(self, args: list[str], output: Path | bool, extra: tuple[str, ...] = ()) -> float:
         """Run ``h2r args + extra`` unless ``output`` (a path, or whether it is done) exists; records ``args``."""
-        command = "h2r " + shlex.join(args)
+        command = ("h2r " + shlex.join(args)).replace(f"{REPO}/", "")  # paths relative to the repository
         if command not in self.commands:
             self.commands.append(command)
         if output is True or (isinstance(output, Path) and output.exists()):
@@ -288,7 +288,7 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
     rows = [f"| {m} | " + " | ".join(f"{means[m].get(k, float('nan')):.2f}" for k in ("psnr", "ssim", "psnr_moving"))
             + " |" for m in means]
     commands = [c for c in runner.commands if any(k in c for k in ("h2r simdata", "--signal nominal", f"runs/{name}"))]
-    params = sum(int(np.prod(t.shape)) for t in _safetensors_shapes(source / "model.safetensors"))
+    params = sum(int(np.prod(shape)) for shape in _safetensors_shapes(source / "model.safetensors"))
     card = "\n".join([
         "# Default world model (`h2r convert` without `--model`)", "",
         f"Tiny pixel-space video DiT, layout `{meta['layout']}` (robot RGB + end-effector depth + scene depth, "
@@ -301,7 +301,8 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
         f"nominal trajectory (`h2r prepare --signal nominal`); {int(scale.heldout * 100)}% of episodes held out.",
         f"- **Training:** {meta['step']} steps of batch {meta['train']['batch_size']}, AdamW lr "
         f"{meta['train']['lr']}, EMA {meta['train']['ema_decay']}, seed {meta['train']['seed']}, 1 torch thread; "
-        f"{run['train_s'].get(name, float('nan')) / 60:.0f} min wall on a 2-core CPU shared with a second training run.",
+        f"{run['train_s'].get(name, float('nan')) / 60:.0f} min wall on a 2-core CPU (machine and load: "
+        "`docs/results.md`).",
         f"- **Held-out metrics** ({evaluation['clips']} clips, {evaluation['clips_with_motion']} with moving-object "
         "pixels; sampling with 20 Euler steps, seed 0):", "",
         "| method | PSNR dB | SSIM | moving-object PSNR dB |", "|---|---|---|---|", *rows, "",
