@@ -153,8 +153,9 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
                                "--layout", v.layout, "--steps", str(scale.steps), "--seed", str(seed),
                                *threads, "-o", str(run)], _trained(run, scale.steps),
                               ("--resume",) if (run / "checkpoint" / "train_state.safetensors").is_file() else ())
-            if wall:
-                train_s[run.name] = wall
+            if wall:  # merged with what other processes (--only) wrote meanwhile
+                train_s = {**(json.loads(timings.read_text()) if timings.is_file() else {}), **train_s,
+                           run.name: wall}
                 timings.write_text(json.dumps(train_s, indent=1) + "\n")
             out = work / "eval" / f"{v.name}_s{seed}.json"
             strip = ["--strip", str(work / "eval" / f"{v.name}_s{seed}.png")]
@@ -236,7 +237,9 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
     header = "| variant | " + " | ".join(dict(METRICS)[k] for k in metrics) + " |\n" + "|---" * (len(metrics) + 1) + "|"
     machine = (f"Machine: {platform.node()}, {platform.processor() or platform.machine()}, {os.cpu_count()} CPU "
                f"cores, torch {torch.__version__}, Python {platform.python_version()}; load average at the end "
-               f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}; total wall time {wall_s / 60:.1f} min.")
+               f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}; "
+               + ("assembled from finished runs (--report-only); training wall times below." if runner.dry
+                  else f"total wall time {wall_s / 60:.1f} min."))
     setup = (f"Data: {scale.episodes} simulated `{robot}` episodes of {scale.episode_frames} frames at {scale.size}, "
              f"{scale.clip_frames}-frame clips, held-out share {scale.heldout} by episode ({first['clips']} "
              f"held-out clips, {first['clips_with_motion']} with moving-object pixels). Training: config "
