@@ -43,6 +43,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from worldmodel.checkpoint import read_weights
+
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / "benchmarks" / "results" / "experiment.json"
 DEFAULT_MODEL = REPO / "checkpoints" / "default"
@@ -291,7 +293,7 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
     rows = [f"| {m} | " + " | ".join(f"{means[m].get(k, float('nan')):.2f}" for k in ("psnr", "ssim", "psnr_moving"))
             + " |" for m in means]
     commands = [c for c in runner.commands if any(k in c for k in ("h2r simdata", "--signal nominal", f"runs/{name}"))]
-    params = sum(int(np.prod(shape)) for shape in _safetensors_shapes(source / "model.safetensors"))
+    params = sum(t.numel() for t in read_weights(source / "model.safetensors").values())
     card = "\n".join([
         "# Default world model (`h2r convert` without `--model`)", "",
         f"Tiny pixel-space video DiT, layout `{meta['layout']}` (robot RGB + end-effector depth + scene depth, "
@@ -318,13 +320,6 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
         shutil.copy2(source / file, target / file)
     (target / "MODEL_CARD.md").write_text(card)
     return target
-
-
-def _safetensors_shapes(path: Path) -> list[tuple[int, ...]]:
-    from safetensors import safe_open
-
-    with safe_open(str(path), "np") as f:
-        return [tuple(f.get_slice(k).get_shape()) for k in f.keys()]
 
 
 def main() -> None:

@@ -186,8 +186,7 @@ def _append(out_dir: Path, record: dict[str, Any]) -> None:
 def _run_local(jobs: list[Job], args: tuple, workers: int, model_path: str | None) -> Iterator[dict[str, Any]]:
     with contextlib.ExitStack() as stack:
         server = stack.enter_context(ModelServer(model_path, workers)) if model_path else None
-        yield from _pool_results(jobs, args, workers, (server.slots, server.requests, server.replies)
-                                 if server else None)
+        yield from _pool_results(jobs, args, workers, server.worker_args if server else None)
 
 
 def _pool_results(jobs: list[Job], args: tuple, workers: int, server: tuple | None) -> Iterator[dict[str, Any]]:

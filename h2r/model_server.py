@@ -55,6 +55,11 @@ class ModelServer:
             self.slots.put(slot)
         self._thread = threading.Thread(target=self._serve, name="h2r-model-server", daemon=True)
 
+    @property
+    def worker_args(self) -> tuple[Any, Any, list[Any]]:
+        """The arguments of `init_worker` (picklable queue proxies)."""
+        return self.slots, self.requests, self.replies
+
     def __enter__(self) -> ModelServer:
         self._thread.start()
         return self
