@@ -18,6 +18,7 @@ import functools
 import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -222,7 +223,9 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
         if model_path is None:
             warnings.append("no world-model checkpoint ships with this checkout and --model was not given: "
                             "stopped after the streams (robot_video.mp4 not written)")
-    with atomic_dir(out_dir, overwrite=overwrite) as tmp:
+    # Outputs are written by threads while later stages run (encoding and compression release the GIL);
+    # leaving the pool waits for them, inside the temporary folder, and re-raises their errors below.
+    with atomic_dir(out_dir, overwrite=overwrite) as tmp, ThreadPoolExecutor(max_workers=3) as writer:
         progress("load", None)
         fmt, clip = timed("load", load_input, input_path, **loader_options)
         progress("retarget", None)
@@ -235,18 +238,20 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
         save_trajectory(tmp / "trajectory.npz", trajectory)
         progress("render", clip.num_frames)
         bundle = timed("render", render_stage, trajectory, clip, cfg.size, lambda n: progress("render", -n))
-        save_streams(tmp / "streams", bundle, overwrite=True)
+        writes = [writer.submit(save_streams, tmp / "streams", bundle, overwrite=True)]
         composite = composite_video(bundle)
-        write_mp4(tmp / "composite.mp4", _display_size(composite), trajectory.fps)
+        writes.append(writer.submit(write_mp4, tmp / "composite.mp4", _display_size(composite), trajectory.fps))
         panels = [clip.rgb if clip.rgb is not None else bundle.static_rgb, bundle.robot_rgb, composite]
         generation = None
         if model_path is not None:
             progress("generate", None)
             video, generation = timed("generate", generate_stage, bundle, trajectory, clip, model_path, cfg.steps,
                                       cfg.seed, sampler)
-            write_mp4(tmp / "robot_video.mp4", _display_size(video), trajectory.fps)
+            writes.append(writer.submit(write_mp4, tmp / "robot_video.mp4", _display_size(video), trajectory.fps))
             panels.append(video)
-        write_mp4(tmp / "preview.mp4", preview_frames(panels), trajectory.fps)
+        writes.append(writer.submit(write_mp4, tmp / "preview.mp4", preview_frames(panels), trajectory.fps))
+        for write in writes:
+            write.result()
         report = {
             "h2r_version": __version__, "input": str(input_path), "input_format": fmt, "robot": trajectory.robot,
             "frames": clip.num_frames, "fps": clip.fps, "image_size": list(bundle.robot_rgb.shape[1:3]),

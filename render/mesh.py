@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 
 from render.errors import RenderError
+
+if TYPE_CHECKING:
+    import trimesh
 
 
 @dataclass(frozen=True)

@@ -66,7 +66,9 @@ class TrajectorySolver:
             H_smooth = ca.kron(ca.sparsify(ca.DM(2 * D.T @ D)), ca.DM.eye(nq))
             hess_lag = ca.Function("hess_lag", [x, p, lam_f, lam_g], [ca.triu(lam_f * (H_track + H_smooth))],
                                    ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-            options = {"expand": True, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
+            # Not expanded to one SX graph: the per-frame functions are SX already and their map evaluates as
+            # fast, while expanding the whole clip costs seconds at every cold start.
+            options = {"expand": False, "print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes",
                        "ipopt.max_iter": cfg.max_iterations, "ipopt.tol": cfg.tolerance,
                        # Started from the per-frame solution, near the optimum: a small fixed barrier, and stop
                        # once the objective stalls (the arm's null space is flat and crawls otherwise).

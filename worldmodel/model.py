@@ -54,9 +54,19 @@ class Attention(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         batch, length, dim = x.shape
         qkv = self.qkv(x).view(batch, length, 3, self.heads, dim // self.heads).permute(2, 0, 3, 1, 4)
-        q, k, v = self.q_norm(qkv[0]), self.k_norm(qkv[1]), qkv[2]  # (B, heads, L, hd)
+        q, k, v = rms_norm(qkv[0], self.q_norm), rms_norm(qkv[1], self.k_norm), qkv[2]  # (B, heads, L, hd)
         out = F.scaled_dot_product_attention(q, k, v)
         return self.proj(out.transpose(1, 2).reshape(batch, length, dim))
+
+
+def rms_norm(x: torch.Tensor, norm: nn.RMSNorm) -> torch.Tensor:
+    """``norm(x)`` written out: on CPU about 2x faster than ``torch.rms_norm`` on these strided views."""
+    return x * torch.rsqrt(x.pow(2).mean(-1, keepdim=True) + norm.eps) * norm.weight
+
+
+def pointwise(x: torch.Tensor, conv: nn.Conv3d) -> torch.Tensor:
+    """A 1x1x1 ``conv`` on channels-last ``x (..., C)`` as a matrix product (faster on CPU than Conv3d)."""
+    return F.linear(x, conv.weight.flatten(1), conv.bias)
 
 
 def modulate(x: torch.Tensor, shift: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
@@ -160,7 +170,9 @@ class VideoDiT(nn.Module):
         x = self.final(modulate(self.final_norm(x), shift, scale))  # (B, T', N, 3*pt*p*p)
         x = x.view(batch, t_, h_, w_, 3, pt, p, p).permute(0, 4, 1, 5, 2, 6, 3, 7)
         coarse = x.reshape(batch, 3, frames, height, width)
-        x0_hat = cond[:, :3] + coarse + self.pixel_mlp(torch.cat([cond, coarse], dim=1))
+        features = torch.cat([cond, coarse], dim=1).movedim(1, -1)  # (B, T, H, W, C)
+        refine = pointwise(self.pixel_mlp[1](pointwise(features, self.pixel_mlp[0])), self.pixel_mlp[2])
+        x0_hat = cond[:, :3] + coarse + refine.movedim(-1, 1)
         s = sigma.clamp(min=MIN_SIGMA).view(-1, 1, 1, 1, 1).to(z.dtype)
         return (z - x0_hat) / s
 

@@ -25,11 +25,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 from h2r.errors import H2RError
 from h2r.io import atomic_dir
+from h2r.lazy import lazy_import
 from h2r.robots.meshes import cache_dir, colored, digest
+
+trimesh = lazy_import("trimesh")  # 1-2 s to import; only needed when meshes are (re)built
 
 ROOT_LINK = "hand_base_link"
 FINGERS = ("index", "middle", "ring", "pinky")
@@ -135,7 +137,7 @@ def _rpy(R: np.ndarray) -> tuple[float, float, float]:
     return (float(np.arctan2(R[2, 1], R[2, 2])), float(np.arcsin(-R[2, 0])), float(np.arctan2(R[1, 0], R[0, 0])))
 
 
-Part = tuple[list[_Joint], dict[str, trimesh.Trimesh]]  # joints, and meshes by link name
+Part = "tuple[list[_Joint], dict[str, trimesh.Trimesh]]"  # joints, and meshes by link name
 
 
 def _finger(finger: str) -> Part:

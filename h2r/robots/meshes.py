@@ -14,10 +14,12 @@ from pathlib import Path
 import coal
 import numpy as np
 import pinocchio as pin
-import trimesh
 
 from h2r.errors import H2RError
 from h2r.io import atomic_file
+from h2r.lazy import lazy_import
+
+trimesh = lazy_import("trimesh")  # 1-2 s to import; only needed when meshes are (re)built
 
 DEFAULT_RGBA = (0.75, 0.75, 0.78, 1.0)
 

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -94,6 +96,12 @@ def _error_line(capsys) -> str:
     err = capsys.readouterr().err.strip()
     assert "Traceback" not in err and len(err.splitlines()) == 1, err
     return err
+
+
+def test_the_cli_does_not_import_mesh_libraries():
+    """trimesh (with scipy) and Open3D cost seconds to import; a conversion from cached meshes needs neither."""
+    code = "import sys, h2r.cli, h2r.pipeline; print(sorted({'trimesh.base', 'open3d'} & set(sys.modules)))"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout == "[]\n"
 
 
 def test_directory_of_no_known_format(tmp_path, capsys):

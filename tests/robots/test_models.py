@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import xml.etree.ElementTree as ET
 
@@ -75,6 +76,19 @@ def test_link_poses_equal_pinocchio_geometry_placements(robot):
     for g, geometry in enumerate(geometries):  # T_base_geom = T_base_frame · T_frame_geom
         T_base_frame = robot.frame_pose(q[0], geometry.link)
         np.testing.assert_allclose(poses[0, g], T_base_frame @ geometry.placement, atol=1e-12)
+
+
+def test_geometry_placements_are_kept_in_the_cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("H2R_CACHE_DIR", str(tmp_path))
+    robot = load_robot("panda_inspire")
+    q = random_q(robot, 3, seed=11)
+    built = dataclasses.replace(robot).link_poses(q)  # a fresh instance: nothing cached in memory
+    (entry,) = (tmp_path / "geometry-placements").glob("*.npz")
+    cached = dataclasses.replace(robot)
+    np.testing.assert_array_equal(cached.link_poses(q), built)
+    assert "visual_model" not in cached.__dict__, "the meshes were loaded although the cache had the placements"
+    entry.write_bytes(b"damaged")
+    np.testing.assert_array_equal(dataclasses.replace(robot).link_poses(q), built)
 
 
 def test_batch_fk_handles_unaligned_and_prismatic_joints():

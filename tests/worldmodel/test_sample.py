@@ -8,6 +8,7 @@ import torch
 
 from worldmodel.checkpoint import build_model
 from worldmodel.config import TinyModelConfig
+from worldmodel.model import pointwise, rms_norm
 from worldmodel.sample import generate, generate_batch
 
 
@@ -29,3 +30,14 @@ def test_generate_batch_matches_generate_per_video(layout):
         alone = generate(model, cond, state, steps=3, seed=seed)
         assert video.shape == alone.shape == (len(cond["static_rgb"]), 16, 24, 3)
         assert np.abs(video.astype(int) - alone).max() <= 1  # batched matmuls may round differently
+
+
+def test_written_out_layers_equal_the_torch_modules():
+    torch.manual_seed(1)
+    norm = torch.nn.RMSNorm(8, eps=1e-6)
+    norm.weight.data.uniform_(0.5, 2.0)
+    x = torch.randn(6, 5, 3, 2, 8).permute(2, 0, 3, 1, 4)[0]  # a strided view, as in attention
+    torch.testing.assert_close(rms_norm(x, norm), norm(x))
+    conv = torch.nn.Conv3d(7, 4, 1)
+    video = torch.randn(2, 7, 3, 5, 6)
+    torch.testing.assert_close(pointwise(video.movedim(1, -1), conv).movedim(-1, 1), conv(video))
