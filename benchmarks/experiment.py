@@ -16,6 +16,8 @@ Variants (paper Table 1, Table 2 and the oracle-state diagnostic; same steps, ba
     mesh_depth      nominal -> nominal, mesh + end-effector and scene depth (the default model)
     logged_logged   logged  -> logged,  mesh_depth on logged states (oracle)
     logged_nominal  logged  -> nominal, the logged-state model tested on nominal renders
+    default         nominal -> nominal, mesh_depth trained DEFAULT_STEPS_FACTOR times longer: the model
+                    `h2r convert` ships with (`--ship-default`)
 
 The model-free baselines (static frame, composite) come with every evaluation, on its test clips. The
 moving-object mask of every evaluation excludes the robot rendered from the logged states (where the
@@ -49,6 +51,7 @@ REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / "benchmarks" / "results" / "experiment.json"
 DEFAULT_MODEL = REPO / "checkpoints" / "default"
 SIGNALS = ("nominal", "raw", "logged")
+DEFAULT_STEPS_FACTOR = 3
 METRICS = (("psnr", "PSNR dB"), ("ssim", "SSIM"), ("psnr_moving", "moving-object PSNR dB"), ("lpips", "LPIPS"))
 
 
@@ -59,6 +62,14 @@ class Variant:
     layout: str
     test_signal: str
     label: str
+    steps_factor: int = 1  # training steps, as a multiple of the shared budget
+
+    def run_name(self, seed: int, steps: int) -> str:
+        suffix = f"_{steps * self.steps_factor}steps" if self.steps_factor > 1 else ""
+        return f"{self.train_signal}_{self.layout}_s{seed}{suffix}"
+
+    def title(self, steps: int) -> str:
+        return f"{self.label}, {steps * self.steps_factor} steps" if self.steps_factor > 1 else self.label
 
 
 VARIANTS = (
@@ -68,11 +79,14 @@ VARIANTS = (
     Variant("mesh_depth", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal"),
     Variant("logged_logged", "logged", "mesh_depth", "logged", "train logged / test logged (oracle)"),
     Variant("logged_nominal", "logged", "mesh_depth", "nominal", "train logged / test nominal"),
+    Variant("default", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal (default model)",
+            steps_factor=DEFAULT_STEPS_FACTOR),
 )
 TABLES = (
     ("Conditioning interface (paper Table 1)", ("state", "mesh_depth")),
     ("Robot signal and depth (paper Table 2)", ("mesh_raw", "mesh_nominal", "mesh_depth")),
     ("Oracle-state diagnostic (paper appendix)", ("mesh_depth", "logged_logged", "logged_nominal")),
+    ("The default model: a longer run of the mesh + depth command", ("mesh_depth", "default")),
 )
 
 
@@ -149,11 +163,12 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
             continue
         results[v.name] = {}
         for seed in seeds:
-            run = work / "runs" / f"{v.train_signal}_{v.layout}_s{seed}"
+            run = work / "runs" / v.run_name(seed, scale.steps)
+            steps = scale.steps * v.steps_factor
             threads = ["--threads", str(runner.threads)] if runner.threads else []
             wall = runner.h2r(["train", "--data", str(work / f"clips_{v.train_signal}"), "--config", config,
-                               "--layout", v.layout, "--steps", str(scale.steps), "--seed", str(seed),
-                               *threads, "-o", str(run)], _trained(run, scale.steps),
+                               "--layout", v.layout, "--steps", str(steps), "--seed", str(seed),
+                               *threads, "-o", str(run)], _trained(run, steps),
                               ("--resume",) if (run / "checkpoint" / "train_state.safetensors").is_file() else ())
             if wall:  # merged with what other processes (--only) wrote meanwhile
                 train_s = {**(json.loads(timings.read_text()) if timings.is_file() else {}), **train_s,
@@ -201,6 +216,14 @@ CLAIMS = (
      ("mesh_depth", "static"), "psnr_moving", 0.0),
     ("mesh + depth beats the composite baseline on moving-object pixels", ("mesh_depth", "model"),
      ("mesh_depth", "composite"), "psnr_moving", 0.0),
+    ("the default model beats the state (AdaLN) baseline by >= 2 dB PSNR", ("default", "model"),
+     ("state", "model"), "psnr", 2.0),
+    ("the default model beats the static baseline on moving-object pixels", ("default", "model"),
+     ("default", "static"), "psnr_moving", 0.0),
+    ("the default model beats the composite baseline on moving-object pixels", ("default", "model"),
+     ("default", "composite"), "psnr_moving", 0.0),
+    ("training longer helps (default model vs mesh + depth, moving-object PSNR)", ("default", "model"),
+     ("mesh_depth", "model"), "psnr_moving", 0.0),
     ("nominal mesh beats raw-action mesh (PSNR)", ("mesh_nominal", "model"), ("mesh_raw", "model"), "psnr", 0.0),
     ("adding depth helps (mesh + depth vs mesh, PSNR)", ("mesh_depth", "model"), ("mesh_nominal", "model"),
      "psnr", 0.0),
@@ -255,7 +278,8 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
         lines += [f"## {title}", "", header]
         for name in names:
             v = next(v for v in VARIANTS if v.name == name)
-            lines.append(metric_row(v.label, [r["methods"]["model"] for r in results[name].values()], metrics))
+            lines.append(metric_row(v.title(scale.steps), [r["methods"]["model"] for r in results[name].values()],
+                                    metrics))
         lines.append("")
     lines += ["## The paper's claims at this scale (seed " f"{seeds[0]}; paired over held-out clips)", "",
               "A claim holds when the whole 95% bootstrap interval of the paired difference clears its margin, "
@@ -276,7 +300,7 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
     for v in (v for v in VARIANTS if seeds[0] in results[v.name]):
         png = Path(results[v.name][seeds[0]]["strip"]["png"])
         (out / f"strip_{v.name}.png").write_bytes(png.read_bytes())
-        lines.append(f"**{v.label}**  \n![{v.name}](results/strip_{v.name}.png)\n")
+        lines.append(f"**{v.title(scale.steps)}**  \n![{v.name}](results/strip_{v.name}.png)\n")
     lines += ["## Training wall time (s)", ""] + [f"- {k}: {s:.0f}" for k, s in run["train_s"].items()]
     lines += ["", "## Commands", "", "```"] + runner.commands + ["```", ""]
     return "\n".join(lines)
@@ -284,11 +308,12 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
 
 def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale, target: Path = DEFAULT_MODEL
                  ) -> Path:
-    """Copy the mesh_depth checkpoint of ``seed`` to ``target`` (checkpoints/default) with a model card."""
-    name = f"nominal_mesh_depth_s{seed}"
+    """Copy the `default` variant's checkpoint of ``seed`` to ``target`` (checkpoints/default) with a model card."""
+    variant = next(v for v in VARIANTS if v.name == "default")
+    name = variant.run_name(seed, scale.steps)
     source = work / "runs" / name / "checkpoint"
     meta = json.loads((source / "config.json").read_text())
-    evaluation = run["results"]["mesh_depth"][seed]
+    evaluation = run["results"]["default"][seed]
     means = {m: evaluation["methods"][m]["mean"] for m in ("model", "static", "composite")}
     rows = [f"| {m} | " + " | ".join(f"{means[m].get(k, float('nan')):.2f}" for k in ("psnr", "ssim", "psnr_moving"))
             + " |" for m in means]
@@ -300,14 +325,15 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
         f"static RGB in the inpainting slot), {params / 1e6:.2f} M parameters, "
         f"{meta['model']['frames']} frames at {meta['model']['height']}x{meta['model']['width']}; longer videos are "
         "sampled in windows of that length. Trained from scratch on CPU by `benchmarks/experiment.py` (its "
-        "`mesh_depth` variant); `examples/train_default_model.sh` runs the same data and training commands.", "",
+        f"`default` variant: the `mesh_depth` command with {variant.steps_factor}x the steps); "
+        "`examples/train_default_model.sh` runs the same data and training commands.", "",
         f"- **Data:** {scale.episodes} simulated `panda_inspire` table-top episodes (`h2r simdata`, seed 1) of "
         f"{scale.episode_frames} frames, cut into {scale.clip_frames}-frame clips at {scale.size} rendered from the "
         f"nominal trajectory (`h2r prepare --signal nominal`); {int(scale.heldout * 100)}% of episodes held out.",
         f"- **Training:** {meta['step']} steps of batch {meta['train']['batch_size']}, AdamW lr "
-        f"{meta['train']['lr']}, EMA {meta['train']['ema_decay']}, seed {meta['train']['seed']}, 1 torch thread; "
+        f"{meta['train']['lr']}, EMA {meta['train']['ema_decay']}, seed {meta['train']['seed']}; "
         f"{run['train_s'].get(name, float('nan')) / 60:.0f} min wall on a 2-core CPU (machine and load: "
-        "`docs/results.md`).",
+        "`docs/results.md`; torch threads as in the command below).",
         f"- **Held-out metrics** ({evaluation['clips']} clips, {evaluation['clips_with_motion']} with moving-object "
         "pixels; sampling with 20 Euler steps, seed 0):", "",
         "| method | PSNR dB | SSIM | moving-object PSNR dB |", "|---|---|---|---|", *rows, "",
@@ -335,7 +361,7 @@ def main() -> None:
     p.add_argument("--report-only", action="store_true",
                    help="write the report from the finished runs; list the missing ones as not run")
     p.add_argument("--ship-default", action="store_true",
-                   help="copy the mesh_depth checkpoint (first seed) to checkpoints/default with a model card")
+                   help="copy the default variant's checkpoint (first seed) to checkpoints/default with a model card")
     p.add_argument("--only", nargs="+", choices=[v.name for v in VARIANTS], default=(),
                    help="run only these variants and write no report")
     args = p.parse_args()

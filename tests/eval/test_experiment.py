@@ -1,4 +1,4 @@
-"""benchmarks/experiment.py --quick end to end: data, six variants, held-out evaluation, report."""
+"""benchmarks/experiment.py --quick end to end: data, seven variants, held-out evaluation, report."""
 
 from __future__ import annotations
 
@@ -20,15 +20,16 @@ def test_quick_experiment_writes_the_report(tmp_path):
     text = (out / "results.md").read_text()
     for heading in ("paper Table 1", "paper Table 2", "Oracle-state", "Model-free baselines", "## Commands"):
         assert heading in text
-    for label in ("state (AdaLN)", "mesh, raw actions", "train logged / test nominal", "composite (raw clips)"):
+    for label in ("state (AdaLN)", "mesh, raw actions", "train logged / test nominal", "composite (raw clips)",
+                  "(default model), 30 steps"):
         assert label in text
     assert "h2r prepare" in text and "--signal logged" in text and "Machine:" in text
     strips = sorted(p.name for p in (out / "results").glob("strip_*.png"))
-    assert len(strips) == 6
+    assert len(strips) == 7
     data = json.loads((out / "results" / "experiment.json").read_text())
     runs = {r for r in data["train_s"]}
-    assert len(runs) == 5  # logged mesh_depth trained once, tested on logged and nominal clips
-    psnr = data["results"]["mesh_depth"]["0"]["methods"]["model"]["mean"]["psnr"]
+    assert len(runs) == 6  # logged mesh_depth trained once, tested on logged and nominal clips
+    psnr = data["results"]["default"]["0"]["methods"]["model"]["mean"]["psnr"]
     assert 0 < psnr < 100
 
     again = subprocess.run([sys.executable, str(REPO / "benchmarks" / "experiment.py"), "--quick", "--work",
@@ -47,6 +48,7 @@ def test_quick_experiment_writes_the_report(tmp_path):
     assert sorted(p.name for p in card_dir.iterdir()) == ["MODEL_CARD.md", "config.json", "model.safetensors"]
     card = (card_dir / "MODEL_CARD.md").read_text()
     assert "mesh_depth" in card and f"{psnr:.2f}" in card and "h2r simdata" in card and "--signal nominal" in card
+    assert "--steps 30 " in card and "runs/nominal_mesh_depth_s0_30steps" in card
 
 
 def _module(path: Path):
