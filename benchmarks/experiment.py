@@ -301,7 +301,9 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
         png = Path(results[v.name][seeds[0]]["strip"]["png"])
         (out / f"strip_{v.name}.png").write_bytes(png.read_bytes())
         lines.append(f"**{v.title(scale.steps)}**  \n![{v.name}](results/strip_{v.name}.png)\n")
-    lines += ["## Training wall time (s)", ""] + [f"- {k}: {s:.0f}" for k, s in run["train_s"].items()]
+    lines += ["## Training wall time (s)", "", "Runs may have shared the CPU with each other (`--only` in several "
+              "processes), so these say what a run cost here, not how the variants compare in speed.", ""]
+    lines += [f"- {k}: {s:.0f}" for k, s in run["train_s"].items()]
     lines += ["", "## Commands", "", "```"] + runner.commands + ["```", ""]
     return "\n".join(lines)
 
