@@ -74,16 +74,16 @@ def main() -> None:
               "targets_s": {"streams_only": 15.0, "with_default_model": 60.0, "streams_only_cli": 15.0,
                             "with_default_model_cli": 60.0},
               "best_wall_s": {name: min(r["wall_s"] for r in runs) for name, runs in rows.items()}, "runs": rows}
+    if args.against:
+        result["speedup_vs"] = {"revision": args.against, **{
+            name: result["best_wall_s"][f"{name}_cli_{args.against}"] / result["best_wall_s"][f"{name}_cli"]
+            for name in variants}}
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(result, indent=2) + "\n")
     for name, best in result["best_wall_s"].items():
         target = f" (target {result['targets_s'][name]:.0f} s)" if name in result["targets_s"] else ""
         print(f"{name}: best {best:.1f} s wall{target}")
     if args.against:
-        result["speedup_vs"] = {"revision": args.against, **{
-            name: result["best_wall_s"][f"{name}_cli_{args.against}"] / result["best_wall_s"][f"{name}_cli"]
-            for name in variants}}
-        RESULTS.write_text(json.dumps(result, indent=2) + "\n")
         for name in variants:
             print(f"{name}: the CLI is {result['speedup_vs'][name]:.2f}x as fast as at {args.against}")
     print(f"load average {result['load_average'][0]:.1f}; wrote {RESULTS}")
