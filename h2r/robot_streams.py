@@ -14,9 +14,8 @@ import os
 import numpy as np
 
 from h2r.errors import H2RError
-from h2r.io import load_npz, save_npz
 from h2r.robots import Robot
-from h2r.robots.meshes import cache_dir, digest
+from h2r.robots.meshes import cache_dir, cached_npz, digest
 from render import Camera, MeshPart, Rasterizer, RenderError, RobotStreams, part_from_trimesh, simplify
 
 SIMPLIFY_TOLERANCE_M = 2e-3  # arm links, p99 surface deviation
@@ -24,10 +23,16 @@ EEF_SIMPLIFY_TOLERANCE_M = 0.5e-3  # the hand or gripper, where contact happens 
 _CACHE_VERSION = 3
 
 
-def _load_cached(path) -> tuple[MeshPart, ...]:
-    data = load_npz(path)
+def _decode_parts(data: dict[str, np.ndarray]) -> tuple[MeshPart, ...]:
     return tuple(MeshPart(str(name), data[f"vertices_{i}"], data[f"faces_{i}"], data[f"rgb_{i}"], bool(eef))
                  for i, (name, eef) in enumerate(zip(data["names"].tolist(), data["is_eef"])))
+
+
+def _encode_parts(parts: tuple[MeshPart, ...]) -> dict[str, np.ndarray]:
+    arrays = {"names": np.array([p.name for p in parts]), "is_eef": np.array([p.is_eef for p in parts])}
+    for i, p in enumerate(parts):
+        arrays.update({f"vertices_{i}": p.vertices, f"faces_{i}": p.faces, f"rgb_{i}": p.vertex_rgb})
+    return arrays
 
 
 def robot_parts(robot: Robot, tolerance_m: float = SIMPLIFY_TOLERANCE_M) -> tuple[MeshPart, ...]:
@@ -39,20 +44,14 @@ def robot_parts(robot: Robot, tolerance_m: float = SIMPLIFY_TOLERANCE_M) -> tupl
 @functools.lru_cache(maxsize=16)
 def _robot_parts(robot: Robot, tolerance_m: float) -> tuple[MeshPart, ...]:
     key = digest(robot.urdf_xml, tolerance_m, EEF_SIMPLIFY_TOLERANCE_M, _CACHE_VERSION)
-    path = cache_dir("render-meshes") / f"{robot.name}-{key}.npz"
-    if path.is_file():
-        try:
-            return _load_cached(path)
-        except (H2RError, RenderError, KeyError, ValueError):
-            path.unlink(missing_ok=True)  # a stale or damaged cache entry: rebuild it
-    parts = tuple(simplify(part_from_trimesh(g.mesh, g.link, g.is_eef, g.placement),
-                           min(tolerance_m, EEF_SIMPLIFY_TOLERANCE_M) if g.is_eef else tolerance_m)
-                  for g in robot.visual_geometries())
-    arrays = {"names": np.array([p.name for p in parts]), "is_eef": np.array([p.is_eef for p in parts])}
-    for i, p in enumerate(parts):
-        arrays.update({f"vertices_{i}": p.vertices, f"faces_{i}": p.faces, f"rgb_{i}": p.vertex_rgb})
-    save_npz(path, arrays)
-    return parts
+
+    def build() -> tuple[MeshPart, ...]:
+        return tuple(simplify(part_from_trimesh(g.mesh, g.link, g.is_eef, g.placement),
+                              min(tolerance_m, EEF_SIMPLIFY_TOLERANCE_M) if g.is_eef else tolerance_m)
+                     for g in robot.visual_geometries())
+
+    return cached_npz(cache_dir("render-meshes") / f"{robot.name}-{key}.npz", build, _encode_parts, _decode_parts,
+                      damaged=(H2RError, RenderError, KeyError, ValueError))
 
 
 @functools.lru_cache(maxsize=4)

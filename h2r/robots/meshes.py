@@ -9,19 +9,23 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import coal
 import numpy as np
 import pinocchio as pin
 
 from h2r.errors import H2RError
-from h2r.io import atomic_file
+from h2r.io import atomic_file, load_npz, save_npz
 from h2r.lazy import lazy_import
 
 trimesh = lazy_import("trimesh")  # 1-2 s to import; only needed when meshes are (re)built
 
 DEFAULT_RGBA = (0.75, 0.75, 0.78, 1.0)
+
+Value = TypeVar("Value")
 
 
 def cache_dir(*parts: str) -> Path:
@@ -39,6 +43,21 @@ def cache_dir(*parts: str) -> Path:
 def digest(*items: object) -> str:
     """A short stable hash of the reprs of ``items`` (for cache keys)."""
     return hashlib.sha256("\x1f".join(repr(i) for i in items).encode()).hexdigest()[:16]
+
+
+def cached_npz(path: Path, build: Callable[[], Value], encode: Callable[[Value], dict[str, np.ndarray]],
+               decode: Callable[[dict[str, np.ndarray]], Value],
+               damaged: tuple[type[Exception], ...] = (H2RError, KeyError, ValueError)) -> Value:
+    """``decode`` of the cached ``.npz`` at ``path``; else ``build()``, saved there with ``encode``.
+    An entry that fails to decode with one of ``damaged`` is deleted and rebuilt."""
+    if path.is_file():
+        try:
+            return decode(load_npz(path))
+        except damaged:
+            path.unlink(missing_ok=True)
+    value = build()
+    save_npz(path, encode(value))
+    return value
 
 
 def colored(mesh: trimesh.Trimesh, rgba: tuple[float, ...] | np.ndarray) -> trimesh.Trimesh:

@@ -25,9 +25,8 @@ import numpy as np
 import pinocchio as pin
 
 from h2r.errors import H2RError
-from h2r.io import load_npz, save_npz
 from h2r.robots.batch_fk import BatchFK
-from h2r.robots.meshes import cache_dir, digest, geometry_mesh
+from h2r.robots.meshes import cache_dir, cached_npz, digest, geometry_mesh
 from h2r.robots.mujoco_model import build_mujoco_spec
 
 if TYPE_CHECKING:
@@ -184,18 +183,15 @@ class Robot:
     def _geometry_placements(self) -> tuple[np.ndarray, np.ndarray]:
         """``(parent joint (G,), T_joint_geom (G, 4, 4))``, kept in the h2r cache: reading them from
         ``visual_model`` loads every mesh, which takes seconds."""
-        path = cache_dir("geometry-placements") / f"{self.name}-{digest(self.urdf_xml, pin.__version__)}.npz"
-        if path.is_file():
-            try:
-                data = load_npz(path)
-                return data["joints"], data["T_joint_geom"]
-            except (H2RError, KeyError):
-                path.unlink(missing_ok=True)  # a damaged cache entry: rebuild it
-        objects = self.visual_model.geometryObjects
-        joints = np.array([obj.parentJoint for obj in objects], dtype=int)
-        T_joint_geom = np.array([obj.placement.homogeneous for obj in objects]).reshape(-1, 4, 4)
-        save_npz(path, {"joints": joints, "T_joint_geom": T_joint_geom})
-        return joints, T_joint_geom
+        def build() -> tuple[np.ndarray, np.ndarray]:
+            objects = self.visual_model.geometryObjects
+            return (np.array([obj.parentJoint for obj in objects], dtype=int),
+                    np.array([obj.placement.homogeneous for obj in objects]).reshape(-1, 4, 4))
+
+        key = digest(self.urdf_xml, pin.__version__)
+        return cached_npz(cache_dir("geometry-placements") / f"{self.name}-{key}.npz", build,
+                          lambda value: {"joints": value[0], "T_joint_geom": value[1]},
+                          lambda data: (data["joints"], data["T_joint_geom"]))
 
     def link_poses(self, q: np.ndarray) -> np.ndarray:
         """T_base_geom of every visual geometry: q (T, nq) → (T, G, 4, 4), vectorised over T."""

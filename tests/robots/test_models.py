@@ -13,6 +13,7 @@ from scipy.spatial import cKDTree
 
 from h2r.robots import load_robot, robot_names
 from h2r.robots.batch_fk import BatchFK
+from h2r.robots.meshes import cached_npz
 from tests.robots.conftest import random_q
 
 REQUIRED = {"panda_inspire", "panda_inspire_left", "panda_allegro", "xarm7_inspire", "ur5_inspire", "panda_gripper"}
@@ -129,3 +130,21 @@ def test_visual_meshes_match_the_independent_coal_loader(robot):
         assert cKDTree(coal_vertices).query(ours)[0].max() < 1e-6, obj.name
         checked += 1
     assert checked > 0
+
+
+def test_cached_npz_builds_once_and_rebuilds_a_damaged_entry(tmp_path):
+    path, builds = tmp_path / "entry.npz", []
+
+    def build() -> np.ndarray:
+        builds.append(1)
+        return np.arange(6.0).reshape(2, 3)
+
+    def load() -> np.ndarray:
+        return cached_npz(path, build, lambda value: {"x": value}, lambda data: data["x"])
+
+    np.testing.assert_array_equal(load(), np.arange(6.0).reshape(2, 3))
+    np.testing.assert_array_equal(load(), np.arange(6.0).reshape(2, 3))
+    assert len(builds) == 1, "a second call rebuilt although the entry was cached"
+    path.write_bytes(b"damaged")
+    np.testing.assert_array_equal(load(), np.arange(6.0).reshape(2, 3))
+    assert len(builds) == 2 and load().shape == (2, 3) and len(builds) == 2
