@@ -156,7 +156,7 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
                     "--size", scale.size, "--signal", signal, "--heldout", str(scale.heldout)],
                    work / f"clips_{signal}" / "summary.json")
     timings = work / "train_wall_s.json"  # kept across reruns that reuse finished runs
-    train_s: dict[str, float] = json.loads(timings.read_text()) if timings.is_file() else {}
+    train_s: dict[str, float | None] = json.loads(timings.read_text()) if timings.is_file() else {}
     results: dict[str, dict[int, dict]] = {}
     for v in VARIANTS:
         if only and v.name not in only:
@@ -170,9 +170,10 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
                                "--layout", v.layout, "--steps", str(steps), "--seed", str(seed),
                                *threads, "-o", str(run)], _trained(run, steps),
                               ("--resume",) if (run / "checkpoint" / "train_state.safetensors").is_file() else ())
-            if wall:  # merged with what other processes (--only) wrote meanwhile
+            if wall:  # the run's own total over resumed segments; merged with what other --only processes wrote
+                recorded = json.loads((run / "checkpoint" / "config.json").read_text()).get("train_s")
                 train_s = {**(json.loads(timings.read_text()) if timings.is_file() else {}), **train_s,
-                           run.name: wall}
+                           run.name: recorded}
                 timings.write_text(json.dumps(train_s, indent=1) + "\n")
             out = work / "eval" / f"{v.name}_s{seed}.json"
             strip = ["--strip", str(work / "eval" / f"{v.name}_s{seed}.png")]
@@ -301,11 +302,17 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
         png = Path(results[v.name][seeds[0]]["strip"]["png"])
         (out / f"strip_{v.name}.png").write_bytes(png.read_bytes())
         lines.append(f"**{v.title(scale.steps)}**  \n![{v.name}](results/strip_{v.name}.png)\n")
-    lines += ["## Training wall time (s)", "", "Runs may have shared the CPU with each other (`--only` in several "
+    lines += ["## Training wall time", "", "Runs may have shared the CPU with each other (`--only` in several "
               "processes), so these say what a run cost here, not how the variants compare in speed.", ""]
-    lines += [f"- {k}: {s:.0f}" for k, s in run["train_s"].items()]
+    lines += [f"- {k}: {_wall(s)}" for k, s in run["train_s"].items()]
     lines += ["", "## Commands", "", "```"] + runner.commands + ["```", ""]
     return "\n".join(lines)
+
+
+def _wall(seconds: float | None, unit: str = "s") -> str:
+    if seconds is None:
+        return "not recorded (resumed from a checkpoint that predates wall-time tracking)"
+    return f"{seconds / 60:.0f} min" if unit == "min" else f"{seconds:.0f} s"
 
 
 def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale, target: Path = DEFAULT_MODEL
@@ -334,8 +341,8 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
         f"nominal trajectory (`h2r prepare --signal nominal`); {int(scale.heldout * 100)}% of episodes held out.",
         f"- **Training:** {meta['step']} steps of batch {meta['train']['batch_size']}, AdamW lr "
         f"{meta['train']['lr']}, EMA {meta['train']['ema_decay']}, seed {meta['train']['seed']}; "
-        f"{run['train_s'].get(name, float('nan')) / 60:.0f} min wall on a 2-core CPU (machine and load: "
-        "`docs/results.md`; torch threads as in the command below).",
+        "on a 2-core CPU (machine and load: `docs/results.md`; torch threads as in the command below), training "
+        f"wall time {_wall(run['train_s'].get(name), 'min')}.",
         f"- **Held-out metrics** ({evaluation['clips']} clips, {evaluation['clips_with_motion']} with moving-object "
         "pixels; sampling with 20 Euler steps, seed 0):", "",
         "| method | PSNR dB | SSIM | moving-object PSNR dB |", "|---|---|---|---|", *rows, "",

@@ -1,5 +1,5 @@
-# The world model `h2r convert` uses by default (checkpoints/default): the `mesh_depth` variant of
-# benchmarks/experiment.py, i.e. `h2r train --config tiny --layout mesh_depth --steps 1000 --seed 0`.
+# The world model `h2r convert` uses by default (checkpoints/default): the `default` variant of
+# benchmarks/experiment.py, i.e. `h2r train --config tiny --layout mesh_depth --steps 3000 --seed 0`.
 # Pinned here so a rerun trains the same architecture whatever the `tiny` preset's defaults become.
 preset: tiny
 model:
@@ -12,7 +12,7 @@ model:
   depth: 4
   heads: 4
 train:
-  steps: 1000
+  steps: 3000
   batch_size: 4
   lr: 0.0005
   warmup_steps: 100

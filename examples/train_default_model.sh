@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Train the default world model that `h2r convert` uses (checkpoints/default): simulated panda_inspire
 # table-top episodes -> nominal-trajectory training clips at 64x112, 17 frames -> tiny mesh_depth model.
-# These are the data and training commands of the `mesh_depth` variant of benchmarks/experiment.py.
+# These are the data and training commands of the `default` variant of benchmarks/experiment.py
+# (the `mesh_depth` command with 3000 steps).
 #   examples/train_default_model.sh [WORK_DIR]
 set -euo pipefail
 cd "$(dirname "$0")/.."

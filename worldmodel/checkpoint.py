@@ -66,10 +66,11 @@ def trained_state_dict(model: nn.Module) -> dict[str, torch.Tensor]:
 def save_checkpoint(directory: str | os.PathLike, model: nn.Module, train_config: TrainConfig, step: int,
                     code_version: str, train_state: dict[str, torch.Tensor] | None = None,
                     optimizer_meta: dict[str, Any] | None = None,
-                    weights: dict[str, torch.Tensor] | None = None) -> Path:
+                    weights: dict[str, torch.Tensor] | None = None, train_s: float | None = None) -> Path:
     """Write a checkpoint directory atomically (replacing an existing one) and return its path.
 
-    ``weights`` (already gathered, e.g. from a sharded model) replaces ``trained_state_dict(model)``.
+    ``weights`` (already gathered, e.g. from a sharded model) replaces ``trained_state_dict(model)``;
+    ``train_s`` is the wall time spent training up to ``step``, over all resumed segments.
     """
     directory = Path(directory)
     directory.parent.mkdir(parents=True, exist_ok=True)
@@ -78,6 +79,8 @@ def save_checkpoint(directory: str | os.PathLike, model: nn.Module, train_config
         save_file(trained_state_dict(model) if weights is None else weights, str(tmp / "model.safetensors"))
         meta = {"format": FORMAT_VERSION, "model": to_dict(model.config), "layout": model.config.layout,
                 "train": to_dict(train_config), "code_version": code_version, "step": step}
+        if train_s is not None:
+            meta["train_s"] = round(train_s, 1)
         (tmp / "config.json").write_text(json.dumps(meta, indent=2) + "\n")
         if train_state is not None:
             save_file(train_state, str(tmp / "train_state.safetensors"))

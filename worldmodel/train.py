@@ -12,6 +12,7 @@ import copy
 import json
 import math
 import os
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -147,7 +148,8 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
     model = distributed.wrap(core, cfg.fsdp, world, device)
     trainable = [p for p in core.parameters() if p.requires_grad]  # after wrapping: FSDP2 swaps them
     optimizer = torch.optim.AdamW(trainable, lr=cfg.lr, betas=cfg.betas, weight_decay=cfg.weight_decay)
-    start = _restore(out_dir, core, model, optimizer, ema) if resume else 0
+    start, earlier_s = _restore(out_dir, core, model, optimizer, ema) if resume else (0, 0.0)
+    started = time.monotonic()
     if rank == 0:
         _trim_metrics(out_dir / METRICS_FILE, start)
     shift = resolution_shift(model_cfg, model_cfg.height, model_cfg.width)
@@ -183,7 +185,8 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
             _sample_preview(ema.model if ema else model, core, heldout or train_set, cfg, shift, device,
                             done, callbacks.on_sample if rank == 0 else None)
         if done % cfg.ckpt_every == 0 or done == cfg.steps:
-            _save(out_dir, core, model, optimizer, ema, cfg, done, code_version, rank)
+            _save(out_dir, core, model, optimizer, ema, cfg, done, code_version, rank,
+                  None if earlier_s is None else earlier_s + time.monotonic() - started)
     distributed.barrier()
     return out_dir / CHECKPOINT_DIR
 
@@ -254,17 +257,19 @@ def _trim_metrics(path: Path, last_step: int) -> None:
 
 
 def _save(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer, ema: EMA | None,
-          cfg: TrainConfig, step: int, code_version: str, rank: int) -> None:
+          cfg: TrainConfig, step: int, code_version: str, rank: int, train_s: float | None) -> None:
     weights, opt_tensors, opt_meta = distributed.full_train_state(core, model, optimizer)
     if rank == 0:
         state = {**{f"model/{k}": v for k, v in weights.items()}, **opt_tensors}
         save_checkpoint(out_dir / CHECKPOINT_DIR, ema.model if ema else core, cfg, step, code_version,
-                        state, opt_meta, weights=None if ema else weights)
+                        state, opt_meta, weights=None if ema else weights, train_s=train_s)
     distributed.barrier()
 
 
 def _restore(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer,
-             ema: EMA | None) -> int:
+             ema: EMA | None) -> tuple[int, float | None]:
+    """Load the run's last checkpoint; returns its step and the training wall seconds up to it (None when
+    a checkpoint of an older version did not record them)."""
     directory = out_dir / CHECKPOINT_DIR
     if not (directory / "train_state.safetensors").is_file():
         raise WorldModelError(f"{out_dir}: nothing to resume (no {CHECKPOINT_DIR}/train_state.safetensors); "
@@ -281,4 +286,4 @@ def _restore(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.
     distributed.load_train_state(core, model, optimizer, state, opt_meta)
     if ema is not None:
         load_trained_state(ema.model, load_file(str(directory / "model.safetensors")), directory)
-    return int(meta["step"])
+    return int(meta["step"]), (float(meta["train_s"]) if "train_s" in meta else None)

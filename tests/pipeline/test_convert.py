@@ -182,3 +182,16 @@ def test_example_clip_with_the_default_model(tmp_path):
     robot = bundle.robot_seg >= 0  # (T, H, W)
     change = np.abs(video.astype(float) - bundle.static_rgb).mean(axis=-1)  # what the model changed
     assert change[robot].mean() > 2.0 * change[~robot].mean()
+
+
+def test_the_default_model_recipe_matches_the_shipped_checkpoint():
+    """examples/default_model.yaml (what train_default_model.sh trains) is the config of checkpoints/default."""
+    from h2r.pipeline import default_model_path
+    from worldmodel.config import load_run_config, to_dict
+
+    if default_model_path() is None:
+        pytest.skip("no checkpoints/default in this checkout")
+    shipped = json.loads((default_model_path() / "config.json").read_text())
+    recipe = load_run_config("examples/default_model.yaml")
+    assert json.loads(json.dumps(to_dict(recipe.model))) == shipped["model"]
+    assert json.loads(json.dumps(to_dict(recipe.train))) == shipped["train"]

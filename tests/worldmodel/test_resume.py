@@ -34,6 +34,10 @@ def metrics(run: Path) -> dict[int, dict]:
     return {r["step"]: r for r in map(json.loads, lines)}
 
 
+def train_s(run: Path) -> float:
+    return json.loads((run / "checkpoint" / "config.json").read_text())["train_s"]
+
+
 @pytest.mark.slow
 def test_kill_and_resume_reproduces_losses(tmp_path):
     clips = write_clips(tmp_path / "clips", 6, 16, 16, [2, 6, 9], [2.0, 1.0, 1.5], heldout=1)
@@ -51,9 +55,11 @@ def test_kill_and_resume_reproduces_losses(tmp_path):
     assert killed_at < CONFIG["train"]["steps"]
     _, err = full.communicate(timeout=240)
     assert full.returncode == 0, err
+    before_s = train_s(tmp_path / "interrupted")  # wall time up to the last checkpoint before the kill
     resumed = h2r_train(clips, config, tmp_path / "interrupted", "--resume")
     _, err = resumed.communicate(timeout=240)
     assert resumed.returncode == 0, err
+    assert 0 < before_s < train_s(tmp_path / "interrupted"), "resuming must add to the recorded training time"
     expected, got = metrics(tmp_path / "full"), metrics(tmp_path / "interrupted")
     assert sorted(got) == sorted(expected) == list(range(1, 25))
     for step in expected:
