@@ -324,8 +324,8 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
     meta = json.loads((source / "config.json").read_text())
     evaluation = run["results"]["default"][seed]
     means = {m: evaluation["methods"][m]["mean"] for m in ("model", "static", "composite")}
-    rows = [f"| {m} | " + " | ".join(f"{means[m].get(k, float('nan')):.2f}" for k in ("psnr", "ssim", "psnr_moving"))
-            + " |" for m in means]
+    rows = [f"| {m} | " + " | ".join("–" if means[m].get(k) is None else f"{means[m][k]:.2f}"
+                                     for k in ("psnr", "ssim", "psnr_moving")) + " |" for m in means]
     commands = [c for c in runner.commands if any(k in c for k in ("h2r simdata", "--signal nominal", f"runs/{name}"))]
     params = sum(t.numel() for t in read_weights(source / "model.safetensors").values())
     card = "\n".join([

@@ -1,8 +1,8 @@
 """Training-clip preparation: robot episodes → fixed-length world-model training examples.
 
 For each episode, camera and window of ``frames`` frames: the target video, the static context (a
-fixed camera's first frame repeated, as the paper does for DROID; a moving camera's robot-free render),
-the scene depth, the robot streams rendered from the chosen signal (nominal / raw / logged) and the
+fixed camera's first frame repeated, as the paper does for DROID; a moving camera's robot-free render of the
+scene as it is at the window's first frame), the scene depth (in that state too), the robot streams rendered from the chosen signal (nominal / raw / logged) and the
 per-frame state vector (ee xyz + roll-pitch-yaw + hand joints, from the signal's forward kinematics).
 """
 
@@ -21,6 +21,7 @@ from h2r.conditioning import model_conditions
 from h2r.errors import H2RError
 from h2r.images import resize_frames
 from h2r.io import save_json
+from h2r.sim.context import StaticScene
 from h2r.sim.dataset import load_episode
 from h2r.sim.nominal import SIGNALS, nominal_trajectory, raw_trajectory
 from render.camera import Camera
@@ -71,26 +72,48 @@ def _window(frames: np.ndarray, start: int, n: int) -> np.ndarray:
 def episode_clips(robot: Any, ep: dict[str, np.ndarray], name: str, cfg: PrepareConfig) -> list[dict[str, Any]]:
     """The training examples (``save_clip`` keyword arrays) of one episode: every camera, every window."""
     T, F = len(ep["actions"]), cfg.frames
+    cameras = [str(c) for c in ep["cameras"]]
+    scene = StaticScene(str(ep["scene_xml"]), cameras, [str(o) for o in ep["object_names"]],
+                        *ep[f"{cameras[0]}.rgb"].shape[1:3]) if "scene_xml" in ep else None
     clips = []
-    for start in range(0, T - F + 1, F):
-        q = signal_trajectory(robot, ep, cfg.signal, start, F)
-        for cam in (str(c) for c in ep["cameras"]):
-            rgb = ep[f"{cam}.rgb"]
-            camera = Camera(ep[f"{cam}.K"], rgb.shape[1], rgb.shape[2])
-            moving = bool(ep.get(f"{cam}.moving", False))
-            T_cam_base = _window(ep[f"{cam}.T_cam_base"].reshape(-1, 4, 4), start, F)[0]
-            T_world_cam = ep[f"{cam}.T_world_cam"][start:start + F] if moving else None
-            static = _window(ep[f"{cam}.static_rgb"], start, F) if moving else rgb[start:start + 1]
-            scene_depth = _window(ep[f"{cam}.scene_depth_m"], start, F) if f"{cam}.scene_depth_m" in ep else None
-            conditions, state = model_conditions(robot, q, T_cam_base, camera, static, scene_depth,
-                                                 cfg.height, cfg.width, T_world_cam)
-            clips.append(dict(name=f"{name}_{cam}_{start:05d}",
-                              video=resize_frames(rgb[start:start + F], cfg.height, cfg.width),
-                              static_rgb=conditions["static_rgb"], robot_rgb=conditions["robot_rgb"],
-                              eef_depth=conditions["eef_depth"], scene_depth=conditions.get("scene_depth"),
-                              state=state, text=str(ep.get("text", "")),
-                              split=split_of(name, cfg.heldout_fraction), episode=name))
+    try:
+        for start in range(0, T - F + 1, F):
+            q = signal_trajectory(robot, ep, cfg.signal, start, F)
+            if scene is not None:
+                scene.set_objects(ep["T_world_object"][start])
+            for cam in cameras:
+                rgb = ep[f"{cam}.rgb"]
+                camera = Camera(ep[f"{cam}.K"], rgb.shape[1], rgb.shape[2])
+                moving = bool(ep.get(f"{cam}.moving", False))
+                T_cam_base = _window(ep[f"{cam}.T_cam_base"].reshape(-1, 4, 4), start, F)[0]
+                T_world_cam = ep[f"{cam}.T_world_cam"][start:start + F] if moving else None
+                static, scene_depth = _static_context(ep, scene, cam, moving, start, F)
+                conditions, state = model_conditions(robot, q, T_cam_base, camera, static, scene_depth,
+                                                     cfg.height, cfg.width, T_world_cam)
+                clips.append(dict(name=f"{name}_{cam}_{start:05d}",
+                                  video=resize_frames(rgb[start:start + F], cfg.height, cfg.width),
+                                  static_rgb=conditions["static_rgb"], robot_rgb=conditions["robot_rgb"],
+                                  eef_depth=conditions["eef_depth"], scene_depth=conditions.get("scene_depth"),
+                                  state=state, text=str(ep.get("text", "")),
+                                  split=split_of(name, cfg.heldout_fraction), episode=name))
+    finally:
+        if scene is not None:
+            scene.close()
     return clips
+
+
+def _static_context(ep: dict[str, np.ndarray], scene: StaticScene | None, cam: str, moving: bool, start: int,
+                    frames: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """Static RGB and scene depth of one window: a fixed camera's first frame (robot included, as the paper
+    does for DROID) or a moving camera's robot-free render. With the episode's ``scene_xml`` (``scene``, its
+    objects already set to the window's first frame) the scene is rendered in that state; without it, the
+    episode's stored context is used."""
+    if scene is not None:
+        static_rgb, scene_depth = scene.render(cam, ep[f"{cam}.T_world_cam"][start:start + (frames if moving else 1)])
+    else:
+        static_rgb = _window(ep[f"{cam}.static_rgb"], start, frames) if moving else None
+        scene_depth = _window(ep[f"{cam}.scene_depth_m"], start, frames) if f"{cam}.scene_depth_m" in ep else None
+    return (static_rgb if moving else ep[f"{cam}.rgb"][start:start + 1]), scene_depth
 
 
 def prepare_clips(episodes_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: PrepareConfig,

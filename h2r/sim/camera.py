@@ -71,3 +71,45 @@ def opencv_pose(data: mujoco.MjData, camera_id: int) -> np.ndarray:
     T[:3, :3] = data.cam_xmat[camera_id].reshape(3, 3) @ CV_FROM_MJ
     T[:3, 3] = data.cam_xpos[camera_id]
     return T
+
+
+class SceneCameras:
+    """Renders the named cameras of one compiled MuJoCo world, each placed at a given OpenCV pose."""
+
+    def __init__(self, model: mujoco.MjModel, camera_names: list[str], height: int, width: int):
+        self.model = model
+        self.renderer = mujoco.Renderer(model, height, width)
+        self.ids = [model.camera(name).id for name in camera_names]
+        self.far_m = 0.5 * model.vis.map.zfar * model.stat.extent
+
+    def _place(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray) -> None:
+        pos, quat = mujoco_pos_quat(T_world_cam)
+        self.model.cam_pos[self.ids[index]], self.model.cam_quat[self.ids[index]] = pos, quat
+        mujoco.mj_camlight(self.model, data)
+        self.renderer.update_scene(data, camera=self.ids[index])
+
+    def rgb(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray) -> np.ndarray:
+        """Colour image (H, W, 3) uint8."""
+        self._place(data, index, T_world_cam)
+        return self.renderer.render().copy()
+
+    def segmentation(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray,
+                     geom_ids: np.ndarray) -> np.ndarray:
+        """Mask (H, W) of the pixels showing one of ``geom_ids``."""
+        self.renderer.enable_segmentation_rendering()
+        self._place(data, index, T_world_cam)
+        seg = self.renderer.render()
+        self.renderer.disable_segmentation_rendering()
+        return (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM) & np.isin(seg[..., 0], geom_ids)
+
+    def depth_m(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray) -> np.ndarray:
+        """Depth (H, W) float32 metres along the optical axis, 0 where nothing is hit."""
+        self.renderer.enable_depth_rendering()
+        self._place(data, index, T_world_cam)
+        depth = self.renderer.render().astype(np.float32)
+        self.renderer.disable_depth_rendering()
+        depth[depth > self.far_m] = 0.0
+        return depth
+
+    def close(self) -> None:
+        self.renderer.close()

@@ -6,7 +6,8 @@ logged joint states at frame times, ``contact (T,)`` the robot touched the scene
 ``T_world_object (T, N, 4, 4)``, ``T_world_base (4, 4)``, and per camera ``c`` (names in ``cameras``): ``c.rgb (T, H, W, 3) uint8``, ``c.robot_mask (T, H, W) bool`` (MuJoCo segmentation
 of the robot geoms), ``c.K (3, 3)``, ``c.T_world_cam (T, 4, 4)`` and ``c.T_cam_base (T, 4, 4)`` (OpenCV),
 ``c.static_rgb (S, H, W, 3)`` and ``c.scene_depth_m (S, H, W)`` rendered without the robot, objects at
-their start poses (S = 1 for a fixed camera, T for a moving one), ``c.moving``.
+their start poses (S = 1 for a fixed camera, T for a moving one), ``c.moving``, and ``scene_xml``: the
+robot-free world as MJCF, to render the scene in any later state (``h2r.sim.context``).
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ import mujoco
 import numpy as np
 
 from h2r.sim.binding import RobotBinding, substeps
-from h2r.sim.camera import CameraPath, intrinsics, mujoco_pos_quat
+from h2r.sim.camera import SceneCameras, intrinsics
+from h2r.sim.context import StaticScene
 from h2r.sim.scene import (
     ROBOT_PREFIX,
     SCENE_PREFIX,
@@ -46,50 +48,6 @@ class EpisodeConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
 
 
-class _Cameras:
-    """Renders every camera of a layout in one compiled world, moving cameras posed per frame."""
-
-    def __init__(self, model: mujoco.MjModel, layout: SceneLayout, cfg: EpisodeConfig):
-        self.model, self.cfg = model, cfg
-        self.renderer = mujoco.Renderer(model, cfg.height, cfg.width)
-        self.ids = [model.camera(SCENE_PREFIX + c.name).id for c in layout.cameras]
-        self.paths: list[CameraPath] = list(layout.cameras)
-        self.poses = [c.poses(cfg.n_frames) for c in layout.cameras]  # each (T, 4, 4) T_world_cam
-        self.far_m = 0.5 * model.vis.map.zfar * model.stat.extent
-
-    def _place(self, data: mujoco.MjData, index: int, frame: int) -> None:
-        pos, quat = mujoco_pos_quat(self.poses[index][frame])
-        self.model.cam_pos[self.ids[index]], self.model.cam_quat[self.ids[index]] = pos, quat
-        mujoco.mj_camlight(self.model, data)
-
-    def rgb(self, data: mujoco.MjData, index: int, frame: int) -> np.ndarray:
-        self._place(data, index, frame)
-        self.renderer.update_scene(data, camera=self.ids[index])
-        return self.renderer.render().copy()
-
-    def segmentation(self, data: mujoco.MjData, index: int, frame: int, geom_ids: np.ndarray) -> np.ndarray:
-        """Mask (H, W) of the pixels showing one of ``geom_ids``."""
-        self._place(data, index, frame)
-        self.renderer.enable_segmentation_rendering()
-        self.renderer.update_scene(data, camera=self.ids[index])
-        seg = self.renderer.render()
-        self.renderer.disable_segmentation_rendering()
-        return (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM) & np.isin(seg[..., 0], geom_ids)
-
-    def depth_m(self, data: mujoco.MjData, index: int, frame: int) -> np.ndarray:
-        """Depth (H, W) float32 metres along the optical axis, 0 where nothing is hit."""
-        self._place(data, index, frame)
-        self.renderer.enable_depth_rendering()
-        self.renderer.update_scene(data, camera=self.ids[index])
-        depth = self.renderer.render().astype(np.float32)
-        self.renderer.disable_depth_rendering()
-        depth[depth > self.far_m] = 0.0
-        return depth
-
-    def close(self) -> None:
-        self.renderer.close()
-
-
 def _object_poses(model: mujoco.MjModel, data: mujoco.MjData, layout: SceneLayout) -> np.ndarray:
     out = np.tile(np.eye(4), (len(layout.objects), 1, 1))
     for i, obj in enumerate(layout.objects):
@@ -103,18 +61,19 @@ def _robot_contact(data: mujoco.MjData, robot_geoms: set[int]) -> bool:
     return any((int(c.geom1) in robot_geoms) != (int(c.geom2) in robot_geoms) for c in data.contact[:data.ncon])
 
 
-def _static_context(layout: SceneLayout, cfg: EpisodeConfig, timestep_s: float) -> dict[str, np.ndarray]:
-    """Robot-free RGB and depth of every camera with the objects at their start poses."""
-    model = build_world(layout, None, cfg.height, cfg.width, timestep_s).compile()
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    cams = _Cameras(model, layout, cfg)
-    out = {}
-    for i, path in enumerate(layout.cameras):
-        frames = range(cfg.n_frames) if path.moving else range(1)
-        out[f"{path.name}.static_rgb"] = np.stack([cams.rgb(data, i, t) for t in frames])
-        out[f"{path.name}.scene_depth_m"] = np.stack([cams.depth_m(data, i, t) for t in frames])
-    cams.close()
+def _static_context(layout: SceneLayout, cfg: EpisodeConfig, timestep_s: float) -> dict[str, Any]:
+    """The robot-free world as MJCF, and every camera's RGB and depth of it with the objects at their start
+    poses (a moving camera along its whole path)."""
+    scene_xml = build_world(layout, None, cfg.height, cfg.width, timestep_s).to_xml()
+    scene = StaticScene(scene_xml, [c.name for c in layout.cameras], [o.name for o in layout.objects],
+                        cfg.height, cfg.width)
+    scene.set_objects(None)
+    out: dict[str, Any] = {"scene_xml": scene_xml}
+    for path in layout.cameras:
+        poses = path.poses(cfg.n_frames)
+        out[f"{path.name}.static_rgb"], out[f"{path.name}.scene_depth_m"] = scene.render(
+            path.name, poses if path.moving else poses[:1])
+    scene.close()
     return out
 
 
@@ -129,7 +88,8 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
         mujoco.mj_step(model, data)
     geoms = robot_geom_ids(model)
     robot_geoms = set(geoms.tolist())
-    cams = _Cameras(model, layout, cfg)
+    cams = SceneCameras(model, [SCENE_PREFIX + c.name for c in layout.cameras], cfg.height, cfg.width)
+    camera_poses = [c.poses(cfg.n_frames) for c in layout.cameras]  # each (T, 4, 4) T_world_cam
     T, names = len(actions), [c.name for c in layout.cameras]
     rec: dict[str, list] = {k: [] for k in ("q", "qvel", "contact", "T_world_object")}
     rec.update({f"{n}.{k}": [] for n in names for k in ("rgb", "robot_mask")})
@@ -140,8 +100,8 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
         rec["contact"].append(touched)
         rec["T_world_object"].append(_object_poses(model, data, layout))
         for i, n in enumerate(names):
-            rec[f"{n}.rgb"].append(cams.rgb(data, i, t))
-            rec[f"{n}.robot_mask"].append(cams.segmentation(data, i, t, geoms))
+            rec[f"{n}.rgb"].append(cams.rgb(data, i, camera_poses[i][t]))
+            rec[f"{n}.robot_mask"].append(cams.segmentation(data, i, camera_poses[i][t], geoms))
         if t + 1 < T:
             robot_io.set_targets(model, data, actions[t])
             touched = False
@@ -151,7 +111,7 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
     cams.close()
     out: dict[str, Any] = {k: np.asarray(v) for k, v in rec.items()}
     out["sim_timestep_s"] = timestep_s
-    for path, poses in zip(layout.cameras, cams.poses):
+    for path, poses in zip(layout.cameras, camera_poses):
         out[f"{path.name}.K"] = intrinsics(path.fovy, cfg.height, cfg.width)
         out[f"{path.name}.T_world_cam"] = poses
         out[f"{path.name}.T_cam_base"] = np.linalg.inv(poses)  # the base is at the world origin

@@ -46,7 +46,8 @@ def test_clips_per_camera_and_window(episodes: Path, tmp_path: Path) -> None:
         assert str(clip["text"]) == str(ep["text"])
     np.testing.assert_array_equal(fixed["video"], ep["fixed.rgb"][F:2 * F])
     np.testing.assert_array_equal(fixed["static_rgb"], np.repeat(ep["fixed.rgb"][F:F + 1], F, axis=0))
-    np.testing.assert_array_equal(moving["static_rgb"], ep["moving.static_rgb"][F:2 * F])
+    # the robot-free scene along the moving camera's path, objects where they are at frame F (see test_context)
+    assert (moving["static_rgb"] != ep["moving.static_rgb"][F:2 * F]).mean() < 0.01
     depth = decode_depth(moving["scene_depth"])
     valid = (ep["moving.scene_depth_m"][F:2 * F] > NEAR_M) & (ep["moving.scene_depth_m"][F:2 * F] < FAR_M)
     assert valid.mean() > 0.5
