@@ -119,24 +119,22 @@ class Runner:
         self.threads = threads
         self.dry = dry  # record commands whose output is missing, without running them
 
-    def h2r(self, args: list[str], output: Path | bool, extra: tuple[str, ...] = ()) -> float:
+    def h2r(self, args: list[str], output: Path | bool, extra: tuple[str, ...] = ()) -> None:
         """Run ``h2r args + extra`` unless ``output`` (a path, or whether it is done) exists; records ``args``."""
         command = ("h2r " + shlex.join(args)).replace(f"{REPO}/", "")  # paths relative to the repository
         if command not in self.commands:
             self.commands.append(command)
         if output is True or (isinstance(output, Path) and output.exists()):
             print(f"done, skipped: {command}", flush=True)
-            return 0.0
+            return
         if self.dry:
             print(f"not run (--report-only): {command}", flush=True)
-            return 0.0
+            return
         print(command, flush=True)
         env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
         if self.threads:
             env["OMP_NUM_THREADS"] = str(self.threads)
-        start = time.perf_counter()
         subprocess.run([sys.executable, "-m", "h2r", *args, *extra], check=True, env=env, cwd=REPO)
-        return time.perf_counter() - start
 
 
 def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, robot: str,
@@ -155,8 +153,7 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
         runner.h2r(["prepare", str(episodes), "-o", str(work / f"clips_{signal}"), "--frames", str(scale.clip_frames),
                     "--size", scale.size, "--signal", signal, "--heldout", str(scale.heldout)],
                    work / f"clips_{signal}" / "summary.json")
-    timings = work / "train_wall_s.json"  # kept across reruns that reuse finished runs
-    train_s: dict[str, float | None] = json.loads(timings.read_text()) if timings.is_file() else {}
+    train_s: dict[str, float | None] = {}  # per finished run, from its checkpoint
     results: dict[str, dict[int, dict]] = {}
     for v in VARIANTS:
         if only and v.name not in only:
@@ -166,15 +163,12 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
             run = work / "runs" / v.run_name(seed, scale.steps)
             steps = scale.steps * v.steps_factor
             threads = ["--threads", str(runner.threads)] if runner.threads else []
-            wall = runner.h2r(["train", "--data", str(work / f"clips_{v.train_signal}"), "--config", config,
+            runner.h2r(["train", "--data", str(work / f"clips_{v.train_signal}"), "--config", config,
                                "--layout", v.layout, "--steps", str(steps), "--seed", str(seed),
                                *threads, "-o", str(run)], _trained(run, steps),
                               ("--resume",) if (run / "checkpoint" / "train_state.safetensors").is_file() else ())
-            if wall:  # the run's own total over resumed segments; merged with what other --only processes wrote
-                recorded = json.loads((run / "checkpoint" / "config.json").read_text()).get("train_s")
-                train_s = {**(json.loads(timings.read_text()) if timings.is_file() else {}), **train_s,
-                           run.name: recorded}
-                timings.write_text(json.dumps(train_s, indent=1) + "\n")
+            if _trained(run, steps):  # the run's own training time, over all its resumed segments
+                train_s[run.name] = json.loads((run / "checkpoint" / "config.json").read_text()).get("train_s")
             out = work / "eval" / f"{v.name}_s{seed}.json"
             strip = ["--strip", str(work / "eval" / f"{v.name}_s{seed}.png")]
             runner.h2r(["eval", "--model", str(run), "--data", str(work / f"clips_{v.test_signal}"),

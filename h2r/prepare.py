@@ -2,8 +2,9 @@
 
 For each episode, camera and window of ``frames`` frames: the target video, the static context (a
 fixed camera's first frame repeated, as the paper does for DROID; a moving camera's robot-free render of the
-scene as it is at the window's first frame), the scene depth (in that state too), the robot streams rendered from the chosen signal (nominal / raw / logged) and the
-per-frame state vector (ee xyz + roll-pitch-yaw + hand joints, from the signal's forward kinematics).
+scene as it is at the window's first frame), the scene depth (in that state too), the robot streams rendered
+from the chosen signal (nominal / raw / logged) and the per-frame state vector (ee xyz + roll-pitch-yaw +
+hand joints, from the signal's forward kinematics).
 """
 
 from __future__ import annotations
