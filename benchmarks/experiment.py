@@ -23,7 +23,9 @@ The model-free baselines (static frame, composite) come with every evaluation, o
 moving-object mask of every evaluation excludes the robot rendered from the logged states (where the
 robot really is), so all variants are scored on the same pixels.
 `--only` trains and evaluates a subset and writes no report, so several processes can share the
-variants; a last run without it finds their outputs and writes the report.
+variants; a last run without it finds their outputs and writes the report. `logged_logged` and
+`logged_nominal` share one training run: give them to one process (`h2r train` refuses a run folder
+that another process is training).
 Full run: 48 episodes at 64x112, 17-frame clips, the `tiny` preset (hours on 2 CPU cores).
 `--quick`: 3 episodes at 32x48, 9-frame clips, a 1-block model and 10 steps (minutes; a smoke test).
 """
@@ -287,8 +289,8 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
             evals = [r["methods"][method] for r in results[name].values()]
             if evals:
                 lines.append(metric_row(f"{method} ({signal} clips)", evals, metrics))
-    strips = (f"## Frame strips (held-out clip `{first['strip']['clip']}`, seed {seeds[0]}; rows: target, "
-              "model, static, composite)")
+    strips = (f"## Frame strips (held-out clip `{first['strip']['clip']}`, the one with the most moving-object "
+              f"pixels, seed {seeds[0]}; rows: target, model, static, composite, moving-object mask)")
     lines += ["", "A model that does not beat the composite on moving-object PSNR has not learned scene response.", "",
               strips, ""]
     out.mkdir(parents=True, exist_ok=True)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import fcntl
+import hashlib
 import json
 import os
 import shutil
@@ -127,3 +129,27 @@ def atomic_dir(path: str | os.PathLike, overwrite: bool = False) -> Iterator[Pat
             os.replace(tmp, path)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def one_writer(path: str | os.PathLike, what: str) -> Iterator[None]:
+    """Hold this machine's advisory lock on ``path`` (a lock file in the temp folder, nothing beside ``path``);
+    raise H2RError when another process holds it, e.g. a second ``h2r train`` into the same run folder."""
+    key = hashlib.sha1(str(Path(path).resolve()).encode()).hexdigest()[:16]
+    lock = Path(tempfile.gettempdir()) / f"h2r-{key}.lock"
+    with open(lock, "a+") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            holder = f.read().strip() or "unknown"
+            raise H2RError(f"{path}: another process (pid {holder}) is writing {what} there; wait for it to finish "
+                           "or choose another output") from None
+        f.seek(0)
+        f.truncate()
+        f.write(str(os.getpid()))
+        f.flush()
+        try:
+            yield
+        finally:
+            f.truncate(0)

@@ -42,7 +42,7 @@ from worldmodel.metrics import (
 from worldmodel.sample import generate
 
 BASELINES = ("static", "composite")
-OnClip = Callable[[str, dict[str, np.ndarray]], None]
+OnClip = Callable[[str, dict[str, np.ndarray], np.ndarray], None]  # name, videos, (T, H, W) moving mask
 
 
 def composite(static_rgb: np.ndarray, robot_rgb: np.ndarray) -> np.ndarray:
@@ -80,7 +80,8 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
              on_clip: OnClip | None = None, mask_dir: str | os.PathLike | None = None) -> dict[str, Any]:
     """Per-clip and mean metrics of the model (when given) and the baselines on ``split``'s clips.
 
-    ``on_clip(name, videos)`` receives the target (``"target"``) and every method's video of each clip;
+    ``on_clip(name, videos, moving)`` receives the target (``"target"``) and every method's video of each clip,
+    and its moving-object mask;
     ``mask_dir`` holds clips of the same names whose ``robot_rgb`` gives the mask's robot pixels.
     The result is JSON-ready (NaN written as ``None``).
     """
@@ -104,7 +105,7 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
         for method, video in videos.items():
             per_clip[method][path.stem] = clip_metrics(video, clip["video"], moving, lpips_fn)
         if on_clip:
-            on_clip(path.stem, {"target": clip["video"], **videos})
+            on_clip(path.stem, {"target": clip["video"], **videos}, moving)
     return _json_ready({
         "split": split, "clips": len(paths), "seed": seed, "steps": steps, "frames": frames,
         "mask_robot_from": str(mask_dir) if mask_dir else "the evaluated clips",

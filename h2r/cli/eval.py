@@ -21,13 +21,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="noise seed, the same for every clip (default 0)")
     p.add_argument("--mask-data", metavar="CLIPS_DIR", help="clips of the same episodes (e.g. --signal logged) whose "
                    "rendered robot is excluded from the moving-object mask (default: the evaluated clips' own)")
-    p.add_argument("--strip", metavar="PNG", help="also write a frame strip of the first clip (target, methods)")
+    p.add_argument("--strip", metavar="PNG", help="also write a frame strip of the clip with the most moving-object "
+                   "pixels, the first clip when none moves (rows: target, methods, moving-object mask)")
     p.add_argument("-o", "--output", required=True, metavar="RESULTS.json", help="results file")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     import cv2
+    import numpy as np
 
     from h2r.io import atomic_file, save_json
     from worldmodel.checkpoint import load_checkpoint
@@ -38,18 +40,21 @@ def run(args: argparse.Namespace) -> int:
 
     model = None if args.baselines_only else load_checkpoint(args.model)
     n = len(ClipDataset(args.data, args.split, LAYOUTS["mesh"]))
-    strips = []
+    shown: dict = {}  # the clip with the most moving-object pixels so far: name, count, strip
     with progress_bar(n, "eval", unit="clip") as bar:
-        def on_clip(name: str, videos: dict) -> None:
-            if args.strip and not strips:
-                strips.append(name)
-                with atomic_file(args.strip, ".png") as tmp:
-                    cv2.imwrite(str(tmp), frame_strip(videos)[..., ::-1])
+        def on_clip(name: str, videos: dict, moving: np.ndarray) -> None:
+            if args.strip and (not shown or moving.sum() > shown["moving_pixels"]):
+                mask_rgb = np.repeat(moving[..., None], 3, axis=-1).astype(np.uint8) * 255
+                shown.update(clip=name, moving_pixels=int(moving.sum()),
+                             rows=frame_strip({**videos, "moving": mask_rgb}))
             bar.update(1)
 
         results = evaluate(args.data, args.split, model, args.steps, args.seed, load_lpips(), on_clip,
                            args.mask_data)
-    results.update(model=args.model, data=args.data, strip={"png": args.strip, "clip": strips[0]} if strips else None)
+    if shown:
+        with atomic_file(args.strip, ".png") as tmp:
+            cv2.imwrite(str(tmp), shown.pop("rows")[..., ::-1])
+    results.update(model=args.model, data=args.data, strip={"png": args.strip, **shown} if shown else None)
     save_json(args.output, results)
     for method, scores in results["methods"].items():
         means = "  ".join(f"{k} {v:.4g}" if v is not None else f"{k} -" for k, v in scores["mean"].items())

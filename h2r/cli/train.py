@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 from pathlib import Path
 
@@ -31,17 +32,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from h2r.errors import H2RError
+    from h2r.io import one_writer
+
+    out = Path(args.output)
+    rank0 = int(os.environ.get("RANK", "0")) == 0  # under torchrun, rank 0 checks, records and holds the lock
+    with one_writer(out, "a training run") if rank0 else contextlib.nullcontext():
+        if rank0 and not args.resume and out.is_dir() and any(out.iterdir()):
+            raise H2RError(f"{out}: exists and is not empty; pass --resume to continue it or choose another RUN_DIR")
+        return _train(args, out, rank0)
+
+
+def _train(args: argparse.Namespace, out: Path, rank0: bool) -> int:
     import torch
 
     from h2r import training_report as report
-    from h2r.errors import H2RError
     from worldmodel.config import RunConfig, load_run_config, replace
     from worldmodel.train import METRICS_FILE, Callbacks, train
 
-    out = Path(args.output)
-    rank0 = int(os.environ.get("RANK", "0")) == 0  # under torchrun, rank 0 checks and records
-    if rank0 and not args.resume and out.is_dir() and any(out.iterdir()):
-        raise H2RError(f"{out}: exists and is not empty; pass --resume to continue it or choose another RUN_DIR")
     if args.threads:
         torch.set_num_threads(args.threads)
     base = load_run_config(args.config)

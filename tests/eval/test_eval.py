@@ -65,16 +65,22 @@ def test_frame_strip_rows_and_columns():
 
 def test_h2r_eval_scores_a_checkpoint_and_writes_json_and_strip(tmp_path, capsys):
     ckpt = tiny_checkpoint(tmp_path / "ckpt")
-    write_clips(tmp_path / "clips", FRAMES, H, W, rows=[2, 4, 6], speeds=[2.0, 3.0, 2.5], heldout=2)
+    write_clips(tmp_path / "clips", FRAMES, H, W, rows=[2, 4, 6], speeds=[2.0, 2.0, 3.0], heldout=2)
     out, strip = tmp_path / "res.json", tmp_path / "strip.png"
     assert main(["eval", "--model", str(ckpt), "--data", str(tmp_path / "clips"), "--steps", "2",
                  "--strip", str(strip), "-o", str(out)]) == 0
     result = json.loads(out.read_text())
-    assert result["frames"] == 4 and result["clips"] == 2 and result["strip"]["clip"] == "clip_001"
+    assert result["frames"] == 4 and result["clips"] == 2
+    motion = result["moving_fraction"]
+    assert motion["clip_002"] > motion["clip_001"]  # the strip shows the clip with more moving-object pixels
+    assert result["strip"]["clip"] == "clip_002"
+    assert result["strip"]["moving_pixels"] == round(motion[result["strip"]["clip"]] * 4 * H * W)
     model = result["methods"]["model"]
     assert set(model["clips"]) == {"clip_001", "clip_002"} and 0 < model["mean"]["psnr"] < PSNR_CAP_DB
     assert -1 <= model["mean"]["ssim"] <= 1
-    assert cv2.imread(str(strip)).shape == (4 * H, 6 * W, 3)  # target, model, static, composite
+    rows = cv2.imread(str(strip))
+    assert rows.shape == (5 * H, 6 * W, 3)  # target, model, static, composite, moving-object mask
+    assert set(np.unique(rows[4 * H:])) == {0, 255}
     assert "composite" in capsys.readouterr().out
     again = tmp_path / "again.json"
     main(["eval", "--model", str(ckpt), "--data", str(tmp_path / "clips"), "--steps", "2", "-o", str(again)])

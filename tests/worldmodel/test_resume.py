@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 from synthetic import write_clips
 
+from h2r.io import one_writer
+
 CONFIG = {"preset": "tiny",
           "model": {"frames": 4, "height": 16, "width": 16, "patch_hw": 4, "dim": 32, "depth": 1, "heads": 2,
                     "shift_ref_hw": [16, 16]},
@@ -85,6 +87,20 @@ def test_train_refuses_a_used_run_dir_and_bad_resume(tmp_path):
     proc = h2r_train(clips, config, run, "--resume")
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 2 and "nothing to resume" in err and len(err.strip().splitlines()) == 1
+
+
+def test_train_refuses_a_run_dir_another_process_is_training(tmp_path):
+    clips = write_clips(tmp_path / "clips", 6, 16, 16, [2], [2.0])
+    config = tmp_path / "config.json"
+    config.write_text(json.dumps(CONFIG))
+    with one_writer(tmp_path / "run", "a training run"):  # as a first `h2r train` into the folder holds it
+        proc = h2r_train(clips, config, tmp_path / "run", "--resume")
+        _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2 and len(err.strip().splitlines()) == 1
+    assert f"another process (pid {os.getpid()}) is writing a training run" in err
+    assert not (tmp_path / "run").exists()
+    with one_writer(tmp_path / "run", "a training run"):  # released: taken again
+        pass
 
 
 def test_gradient_accumulation_equals_the_larger_batch(tmp_path):
