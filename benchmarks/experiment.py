@@ -264,7 +264,8 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
                   else f"total wall time {wall_s / 60:.1f} min."))
     setup = (f"Data: {scale.episodes} simulated `{robot}` episodes of {scale.episode_frames} frames at {scale.size}, "
              f"{scale.clip_frames}-frame clips, held-out share {scale.heldout} by episode ({first['clips']} "
-             f"held-out clips, {first['clips_with_motion']} with moving-object pixels). Training: config "
+             f"held-out clips, {first['clips_with_motion']} with moving-object pixels, which are "
+             f"{100 * np.mean(list(first['moving_fraction'].values())):.3f}% of all held-out pixels). Training: config "
              f"`{scale.config}`, {scale.steps} steps, seeds {', '.join(map(str, seeds))} (mean ± sample sd over "
              "seeds); sampling with each model's default steps, noise seed = training seed. Metrics: held-out "
              "means (definitions in `worldmodel/metrics.py`): moving-object pixels differ from the static frame by "
@@ -278,6 +279,9 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
             lines.append(metric_row(v.title(scale.steps), [r["methods"]["model"] for r in results[name].values()],
                                     metrics))
         lines.append("")
+    if not results["default"] and (DEFAULT_MODEL / "MODEL_CARD.md").is_file():  # the last table is the default's
+        lines += ["The shipped `checkpoints/default` is not from this run (its `default` variant has not finished); "
+                  "its `MODEL_CARD.md` says what it was trained on and how it scored.", ""]
     lines += ["## The paper's claims at this scale (seed " f"{seeds[0]}; paired over held-out clips)", "",
               "A claim holds when the whole 95% bootstrap interval of the paired difference clears its margin, "
               "fails when the whole interval is below it, and is not resolved otherwise. The interval is over "
