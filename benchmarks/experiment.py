@@ -169,8 +169,9 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
                                "--layout", v.layout, "--steps", str(steps), "--seed", str(seed),
                                *threads, "-o", str(run)], _trained(run, steps),
                               ("--resume",) if (run / "checkpoint" / "train_state.safetensors").is_file() else ())
-            if _trained(run, steps):  # the run's own training time, over all its resumed segments
-                train_s[run.name] = json.loads((run / "checkpoint" / "config.json").read_text()).get("train_s")
+            meta = _checkpoint_meta(run)
+            if meta.get("step") == steps:  # the run's own training time, over all its resumed segments
+                train_s[run.name] = meta.get("train_s")
             out = work / "eval" / f"{v.name}_s{seed}.json"
             strip = ["--strip", str(work / "eval" / f"{v.name}_s{seed}.png")]
             runner.h2r(["eval", "--model", str(run), "--data", str(work / f"clips_{v.test_signal}"),
@@ -180,10 +181,15 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
     return {"results": results, "train_s": train_s}
 
 
+def _checkpoint_meta(run: Path) -> dict:
+    """The run's checkpoint ``config.json`` (step, train_s, ...), empty when it has none."""
+    config = run / "checkpoint" / "config.json"
+    return json.loads(config.read_text()) if config.is_file() else {}
+
+
 def _trained(run: Path, steps: int) -> bool:
     """Whether ``run`` holds a checkpoint of its last step (a killed run is resumed, not evaluated)."""
-    config = run / "checkpoint" / "config.json"
-    return config.is_file() and json.loads(config.read_text()).get("step") == steps
+    return _checkpoint_meta(run).get("step") == steps
 
 
 def stat(values: list[float | None]) -> str:
@@ -321,7 +327,7 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
     variant = next(v for v in VARIANTS if v.name == "default")
     name = variant.run_name(seed, scale.steps)
     source = work / "runs" / name / "checkpoint"
-    meta = json.loads((source / "config.json").read_text())
+    meta = _checkpoint_meta(work / "runs" / name)
     evaluation = run["results"]["default"][seed]
     means = {m: evaluation["methods"][m]["mean"] for m in ("model", "static", "composite")}
     rows = [f"| {m} | " + " | ".join("–" if means[m].get(k) is None else f"{means[m][k]:.2f}"

@@ -43,10 +43,10 @@ def run(args: argparse.Namespace) -> int:
     shown: dict = {}  # the clip with the most moving-object pixels so far: name, count, strip
     with progress_bar(n, "eval", unit="clip") as bar:
         def on_clip(name: str, videos: dict, moving: np.ndarray) -> None:
-            if args.strip and (not shown or moving.sum() > shown["moving_pixels"]):
+            count = int(moving.sum())
+            if args.strip and (not shown or count > shown["moving_pixels"]):
                 mask_rgb = np.repeat(moving[..., None], 3, axis=-1).astype(np.uint8) * 255
-                shown.update(clip=name, moving_pixels=int(moving.sum()),
-                             rows=frame_strip({**videos, "moving": mask_rgb}))
+                shown.update(clip=name, moving_pixels=count, rows=frame_strip({**videos, "moving": mask_rgb}))
             bar.update(1)
 
         results = evaluate(args.data, args.split, model, args.steps, args.seed, load_lpips(), on_clip,
