@@ -7,6 +7,8 @@ held-out evaluation, and a markdown report with frame strips.
 Stages, each an `h2r` command (printed, recorded in the report, skipped when its output exists):
 `h2r simdata` -> `h2r prepare` once per robot signal (nominal, raw, logged) -> `h2r train` per
 (train signal, layout, seed) -> `h2r eval` on the held-out clips of each variant's test signal.
+A second, all-held-out set of episodes (`h2r simdata` with another seed) tests the moving-object claims
+of `mesh_depth` and `default` again on more clips with motion (TEST_VARIANTS).
 
 Variants (paper Table 1, Table 2 and the oracle-state diagnostic; same steps, batch and seeds):
 
@@ -54,6 +56,8 @@ RESULTS = REPO / "benchmarks" / "results" / "experiment.json"
 DEFAULT_MODEL = REPO / "checkpoints" / "default"
 SIGNALS = ("nominal", "raw", "logged")
 DEFAULT_STEPS_FACTOR = 3
+TEST_SEED = 2  # simdata seed of the extra held-out episodes (the training episodes use seed 1)
+TEST_VARIANTS = ("mesh_depth", "default")  # evaluated on the extra held-out episodes too
 METRICS = (("psnr", "PSNR dB"), ("ssim", "SSIM"), ("psnr_moving", "moving-object PSNR dB"), ("lpips", "LPIPS"))
 
 
@@ -102,12 +106,13 @@ class Scale:
     config: str        # preset name, or "quick" for the small config written into the work folder
     steps: int
     workers: int       # simdata processes
+    test_episodes: int  # extra episodes, all held out, for the moving-object claims
 
 
 FULL = Scale(episodes=48, episode_frames=96, size="64x112", clip_frames=17, heldout=0.1, config="tiny", steps=1000,
-             workers=2)
+             workers=2, test_episodes=48)
 QUICK = Scale(episodes=3, episode_frames=20, size="32x48", clip_frames=9, heldout=0.5, config="quick", steps=10,
-              workers=1)
+              workers=1, test_episodes=1)
 QUICK_CONFIG = {"preset": "tiny",
                 "model": {"frames": 9, "height": 32, "width": 48, "dim": 32, "depth": 1, "heads": 2},
                 "train": {"batch_size": 2, "warmup_steps": 2, "eval_every": 1000, "sample_every": 1000}}
@@ -141,22 +146,27 @@ class Runner:
 
 def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, robot: str,
                    only: tuple[str, ...] = ()) -> dict:
-    """All stages; returns {variant: {seed: eval results}} plus training wall times."""
+    """All stages; returns {variant: {seed: eval results}}, the same for the extra held-out episodes
+    (``test_results``, TEST_VARIANTS only) and training wall times."""
     config = scale.config
     if config == "quick":
         config = str(work / "quick_config.json")
         work.mkdir(parents=True, exist_ok=True)
         Path(config).write_text(json.dumps(QUICK_CONFIG, indent=2) + "\n")
-    episodes = work / "episodes"
-    runner.h2r(["simdata", "-o", str(episodes), "--episodes", str(scale.episodes), "--robot", robot,
-                "--size", scale.size, "--frames", str(scale.episode_frames), "--seed", "1", "--workers",
-                str(scale.workers)], episodes)
-    for signal in SIGNALS:
-        runner.h2r(["prepare", str(episodes), "-o", str(work / f"clips_{signal}"), "--frames", str(scale.clip_frames),
-                    "--size", scale.size, "--signal", signal, "--heldout", str(scale.heldout)],
-                   work / f"clips_{signal}" / "summary.json")
+    datasets = (("", scale.episodes, 1, scale.heldout, SIGNALS),  # (prefix, episodes, seed, held-out share, signals)
+                ("test_", scale.test_episodes, TEST_SEED, 1, ("nominal", "logged")))
+    for prefix, n_episodes, seed, heldout, signals in datasets:
+        episodes = work / f"{prefix}episodes"
+        runner.h2r(["simdata", "-o", str(episodes), "--episodes", str(n_episodes), "--robot", robot,
+                    "--size", scale.size, "--frames", str(scale.episode_frames), "--seed", str(seed), "--workers",
+                    str(scale.workers)], episodes / "episodes.json")  # the index is written last
+        for signal in signals:
+            clips = work / f"{prefix}clips_{signal}"
+            runner.h2r(["prepare", str(episodes), "-o", str(clips), "--frames", str(scale.clip_frames),
+                        "--size", scale.size, "--signal", signal, "--heldout", str(heldout)], clips / "summary.json")
     train_s: dict[str, float | None] = {}  # per finished run, from its checkpoint
     results: dict[str, dict[int, dict]] = {}
+    test_results: dict[str, dict[int, dict]] = {}
     for v in VARIANTS:
         if only and v.name not in only:
             continue
@@ -178,7 +188,13 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
                         "--mask-data", str(work / "clips_logged"), "--seed", str(seed), *strip, "-o", str(out)], out)
             if out.is_file():
                 results[v.name][seed] = json.loads(out.read_text())
-    return {"results": results, "train_s": train_s}
+            if v.name in TEST_VARIANTS:
+                out = work / "eval_test" / f"{v.name}_s{seed}.json"
+                runner.h2r(["eval", "--model", str(run), "--data", str(work / "test_clips_nominal"), "--mask-data",
+                            str(work / "test_clips_logged"), "--seed", str(seed), "-o", str(out)], out)
+                if out.is_file():
+                    test_results.setdefault(v.name, {})[seed] = json.loads(out.read_text())
+    return {"results": results, "test_results": test_results, "train_s": train_s}
 
 
 def _checkpoint_meta(run: Path) -> dict:
@@ -237,16 +253,19 @@ CLAIMS = (
 )
 
 
-def claim_lines(results: dict, seed: int) -> list[str]:
+def claim_lines(results: dict, seed: int, claims: tuple = CLAIMS) -> list[str]:
     """A markdown table: each claim's paired per-clip difference, its 95% interval, and whether it holds."""
     lines = ["| claim | difference (95% CI over clips) | clips | holds |", "|---|---|---|---|"]
-    for text, (va, ma), (vb, mb), key, margin in CLAIMS:
-        if seed not in results[va] or seed not in results[vb]:
+    for text, (va, ma), (vb, mb), key, margin in claims:
+        if seed not in results.get(va, {}) or seed not in results.get(vb, {}):
             lines.append(f"| {text} | not run yet | – | – |")
             continue
         a, b = results[va][seed]["methods"][ma]["clips"], results[vb][seed]["methods"][mb]["clips"]
         mean, low, high, n = paired_difference(a, b, key)
-        verdict = ("yes" if low > margin else "no" if high < margin else "not resolved") if n else "–"
+        if not n:
+            lines.append(f"| {text} | no clip has both values | 0 | – |")
+            continue
+        verdict = "yes" if low > margin else "no" if high < margin else "not resolved"
         lines.append(f"| {text} | {mean:+.2f} ({low:+.2f} to {high:+.2f}) | {n} | {verdict} |")
     return lines
 
@@ -293,6 +312,7 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
               "fails when the whole interval is below it, and is not resolved otherwise. The interval is over "
               "clips, for one trained model per variant: it does not include the spread between training seeds.",
               "", *claim_lines(results, seeds[0]), ""]
+    lines += extra_heldout_section(run.get("test_results", {}), seeds[0], scale, header, metrics)
     lines += ["## Model-free baselines (on each test signal's held-out clips)", "", header]
     for signal, name in (("nominal", "mesh_depth"), ("raw", "mesh_raw"), ("logged", "logged_logged")):
         for method in ("static", "composite"):
@@ -315,6 +335,31 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
     return "\n".join(lines)
 
 
+def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: str, metrics: list[str]) -> list[str]:
+    """The report's section on the extra held-out episodes: means and the moving-object claims there."""
+    lines = [f"## Moving-object pixels on {scale.test_episodes} more held-out episodes", "",
+             ("The held-out split above has few clips with motion, so the moving-object claims are tested again on "
+              f"a second set: {scale.test_episodes} new episodes (`h2r simdata --seed {TEST_SEED}`), all held out, "
+              "scored the same way. This set was added after the table above left those claims unresolved, and "
+              "before its own results were known."), ""]
+    done = [v for v in VARIANTS if v.name in TEST_VARIANTS and seed in test_results.get(v.name, {})]
+    if not done:
+        return lines + ["Not run yet.", ""]
+    first = test_results[done[0].name][seed]
+    share = 100 * np.mean(list(first["moving_fraction"].values()))
+    lines += [(f"{first['clips']} clips, {first['clips_with_motion']} with moving-object pixels ({share:.3f}% of "
+               "all pixels)."), "", header]
+    lines += [metric_row(v.title(scale.steps), [r["methods"]["model"] for r in test_results[v.name].values()], metrics)
+              for v in done]
+    lines += [metric_row(f"{method} baseline", [first["methods"][method]], metrics) for method in ("static", "composite")]
+    claims = tuple(c for c in CLAIMS if c[3] == "psnr_moving" and {c[1][0], c[2][0]} <= set(TEST_VARIANTS))
+    return lines + ["", *claim_lines(test_results, seed, claims), ""]
+
+
+def _num(value: float | None) -> str:
+    return "–" if value is None else f"{value:.2f}"
+
+
 def _wall(seconds: float | None, unit: str = "s") -> str:
     if seconds is None:
         return "not recorded (resumed from a checkpoint that predates wall-time tracking)"
@@ -330,9 +375,15 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
     meta = _checkpoint_meta(work / "runs" / name)
     evaluation = run["results"]["default"][seed]
     means = {m: evaluation["methods"][m]["mean"] for m in ("model", "static", "composite")}
-    rows = [f"| {m} | " + " | ".join("–" if means[m].get(k) is None else f"{means[m][k]:.2f}"
-                                     for k in ("psnr", "ssim", "psnr_moving")) + " |" for m in means]
+    rows = [f"| {m} | " + " | ".join(_num(means[m].get(k)) for k in ("psnr", "ssim", "psnr_moving")) + " |"
+            for m in means]
     commands = [c for c in runner.commands if any(k in c for k in ("h2r simdata", "--signal nominal", f"runs/{name}"))]
+    extra = run.get("test_results", {}).get("default", {}).get(seed)
+    extra_line = [] if extra is None else [
+        f"On {scale.test_episodes} more held-out episodes (simdata seed {TEST_SEED}; {extra['clips']} clips, "
+        f"{extra['clips_with_motion']} with motion), moving-object PSNR dB: "
+        + ", ".join(f"{m} {_num(extra['methods'][m]['mean'].get('psnr_moving'))}" for m in ("model", "static", "composite"))
+        + ".", ""]
     params = sum(t.numel() for t in read_weights(source / "model.safetensors").values())
     card = "\n".join([
         "# Default world model (`h2r convert` without `--model`)", "",
@@ -351,7 +402,7 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
         f"wall time {_wall(run['train_s'].get(name), 'min')}.",
         f"- **Held-out metrics** ({evaluation['clips']} clips, {evaluation['clips_with_motion']} with moving-object "
         "pixels; sampling with 20 Euler steps, seed 0):", "",
-        "| method | PSNR dB | SSIM | moving-object PSNR dB |", "|---|---|---|---|", *rows, "",
+        "| method | PSNR dB | SSIM | moving-object PSNR dB |", "|---|---|---|---|", *rows, "", *extra_line,
         "Full comparison with the other variants: `docs/results.md`.", "", "## Commands", "", "```",
         *commands, "```", ""])
     if target.exists():

@@ -18,7 +18,8 @@ def test_quick_experiment_writes_the_report(tmp_path):
     subprocess.run([sys.executable, str(REPO / "benchmarks" / "experiment.py"), "--quick", "--work",
                     str(tmp_path / "work"), "--out", str(out), "--threads", "1"], check=True, cwd=REPO)
     text = (out / "results.md").read_text()
-    for heading in ("paper Table 1", "paper Table 2", "Oracle-state", "Model-free baselines", "## Commands"):
+    for heading in ("paper Table 1", "paper Table 2", "Oracle-state", "Model-free baselines", "## Commands",
+                    "## Moving-object pixels on 1 more held-out episodes"):
         assert heading in text
     for label in ("state (AdaLN)", "mesh, raw actions", "train logged / test nominal", "composite (raw clips)",
                   "(default model), 30 steps"):
@@ -31,6 +32,10 @@ def test_quick_experiment_writes_the_report(tmp_path):
     assert len(runs) == 6  # logged mesh_depth trained once, tested on logged and nominal clips
     psnr = data["results"]["default"]["0"]["methods"]["model"]["mean"]["psnr"]
     assert 0 < psnr < 100
+    assert sorted(data["test_results"]) == ["default", "mesh_depth"]  # the extra held-out episodes, all held out
+    extra = data["test_results"]["default"]["0"]
+    assert extra["data"].endswith("test_clips_nominal") and extra["clips"] > 0
+    assert "--heldout 1\n" in text and "--seed 2 " in text
 
     again = subprocess.run([sys.executable, str(REPO / "benchmarks" / "experiment.py"), "--quick", "--work",
                             str(tmp_path / "work"), "--out", str(tmp_path / "again"), "--report-only", "--threads", "1"],
@@ -40,8 +45,8 @@ def test_quick_experiment_writes_the_report(tmp_path):
         text.split("Machine:")[1].split("\n", 1)[1]
 
     experiment = _module(REPO / "benchmarks" / "experiment.py")
-    run = {"results": {v: {int(k): r for k, r in seeds.items()} for v, seeds in data["results"].items()},
-           "train_s": data["train_s"]}
+    run = {key: {v: {int(k): r for k, r in seeds.items()} for v, seeds in data[key].items()}
+           for key in ("results", "test_results")} | {"train_s": data["train_s"]}
     runner = experiment.Runner(None)
     runner.commands = text.split("```\n")[1].split("\n```")[0].splitlines()
     card_dir = experiment.ship_default(tmp_path / "work", run, 0, runner, experiment.QUICK, tmp_path / "default")
@@ -49,6 +54,7 @@ def test_quick_experiment_writes_the_report(tmp_path):
     card = (card_dir / "MODEL_CARD.md").read_text()
     assert "mesh_depth" in card and f"{psnr:.2f}" in card and "h2r simdata" in card and "--signal nominal" in card
     assert "--steps 30 " in card and "runs/nominal_mesh_depth_s0_30steps" in card
+    assert "On 1 more held-out episodes" in card
 
 
 def _module(path: Path):
