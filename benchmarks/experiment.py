@@ -216,15 +216,31 @@ def stat(values: list[float | None]) -> str:
     return f"{np.mean(vals):.3f}" + (f" ± {np.std(vals, ddof=1):.3f}" if len(vals) > 1 else "")
 
 
-def paired_difference(a: dict, b: dict, key: str, draws: int = 2000) -> tuple[float, float, float, int]:
-    """Mean over clips of a[key] - b[key] (per-clip metrics of two methods on the same clips), with a 95%
-    bootstrap interval over clips (fixed resampling seed), and the number of clips with both values."""
+def episode_of(clip: str) -> str:
+    """The episode of a clip named by `h2r prepare` (``{episode}_{camera}_{start}``)."""
+    return clip.rsplit("_", 2)[0]
+
+
+def paired_difference(a: dict, b: dict, key: str, draws: int = 2000) -> dict:
+    """Mean over clips of a[key] - b[key] (per-clip metrics of two methods on the same clips), with 95% bootstrap
+    intervals (fixed resampling seed) that resample clips and, since clips of one episode share its motion,
+    whole episodes; plus the numbers of clips and episodes with both values."""
     names = [n for n in a if n in b and a[n].get(key) is not None and b[n].get(key) is not None]
     diff = np.array([a[n][key] - b[n][key] for n in names])
+    episodes = sorted({episode_of(n) for n in names})
+    out = {"mean": float("nan"), "clips_ci": (float("nan"),) * 2, "episodes_ci": (float("nan"),) * 2,
+           "clips": len(diff), "episodes": len(episodes)}
     if not len(diff):
-        return float("nan"), float("nan"), float("nan"), 0
-    means = diff[np.random.default_rng(0).integers(0, len(diff), (draws, len(diff)))].mean(axis=1)
-    return float(diff.mean()), float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975)), len(diff)
+        return out
+    rng = np.random.default_rng(0)
+    clip_means = diff[rng.integers(0, len(diff), (draws, len(diff)))].mean(axis=1)
+    index = np.array([episodes.index(episode_of(n)) for n in names])
+    sums, counts = np.bincount(index, diff), np.bincount(index)
+    picks = rng.integers(0, len(episodes), (draws, len(episodes)))
+    episode_means = sums[picks].sum(axis=1) / counts[picks].sum(axis=1)
+    return out | {"mean": float(diff.mean()),
+                  "clips_ci": tuple(float(q) for q in np.quantile(clip_means, (0.025, 0.975))),
+                  "episodes_ci": tuple(float(q) for q in np.quantile(episode_means, (0.025, 0.975)))}
 
 
 # (statement, (variant, method), (variant, method), metric, margin the claim needs in that metric)
@@ -254,19 +270,23 @@ CLAIMS = (
 
 
 def claim_lines(results: dict, seed: int, claims: tuple = CLAIMS) -> list[str]:
-    """A markdown table: each claim's paired per-clip difference, its 95% interval, and whether it holds."""
-    lines = ["| claim | difference (95% CI over clips) | clips | holds |", "|---|---|---|---|"]
+    """A markdown table: each claim's paired per-clip difference, its 95% intervals over clips and over
+    episodes, and whether it holds (judged on the interval over episodes)."""
+    lines = ["| claim | difference | 95% CI over clips | 95% CI over episodes | clips (episodes) | holds |",
+             "|---|---|---|---|---|---|"]
     for text, (va, ma), (vb, mb), key, margin in claims:
         if seed not in results.get(va, {}) or seed not in results.get(vb, {}):
-            lines.append(f"| {text} | not run yet | – | – |")
+            lines.append(f"| {text} | not run yet | – | – | – | – |")
             continue
         a, b = results[va][seed]["methods"][ma]["clips"], results[vb][seed]["methods"][mb]["clips"]
-        mean, low, high, n = paired_difference(a, b, key)
-        if not n:
-            lines.append(f"| {text} | no clip has both values | 0 | – |")
+        d = paired_difference(a, b, key)
+        if not d["clips"]:
+            lines.append(f"| {text} | no clip has both values | – | – | 0 | – |")
             continue
+        low, high = d["episodes_ci"]
         verdict = "yes" if low > margin else "no" if high < margin else "not resolved"
-        lines.append(f"| {text} | {mean:+.2f} ({low:+.2f} to {high:+.2f}) | {n} | {verdict} |")
+        intervals = " | ".join(f"{lo:+.2f} to {hi:+.2f}" for lo, hi in (d["clips_ci"], d["episodes_ci"]))
+        lines.append(f"| {text} | {d['mean']:+.2f} | {intervals} | {d['clips']} ({d['episodes']}) | {verdict} |")
     return lines
 
 
@@ -308,9 +328,12 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
         lines += ["The shipped `checkpoints/default` is not from this run (its `default` variant has not finished); "
                   "its `MODEL_CARD.md` says what it was trained on and how it scored.", ""]
     lines += ["## The paper's claims at this scale (seed " f"{seeds[0]}; paired over held-out clips)", "",
-              "A claim holds when the whole 95% bootstrap interval of the paired difference clears its margin, "
-              "fails when the whole interval is below it, and is not resolved otherwise. The interval is over "
-              "clips, for one trained model per variant: it does not include the spread between training seeds.",
+              ("A claim holds when the whole 95% bootstrap interval of the paired difference clears its margin, "
+               "fails when the whole interval is below it, and is not resolved otherwise. The verdict uses the "
+               "interval that resamples whole held-out episodes, because the clips of one episode (two cameras, "
+               "consecutive windows) share its motion; the interval over clips is shown beside it. With few "
+               "episodes the episode interval is coarse. Both are for one trained model per variant: they do not "
+               "include the spread between training seeds."),
               "", *claim_lines(results, seeds[0]), ""]
     lines += extra_heldout_section(run.get("test_results", {}), seeds[0], scale, header, metrics)
     lines += ["## Model-free baselines (on each test signal's held-out clips)", "", header]

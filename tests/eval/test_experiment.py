@@ -1,4 +1,4 @@
-"""benchmarks/experiment.py --quick end to end: data, seven variants, held-out evaluation, report."""
+"""benchmarks/experiment.py: --quick end to end (data, variants, evaluation, report) and its claim intervals."""
 
 from __future__ import annotations
 
@@ -55,6 +55,19 @@ def test_quick_experiment_writes_the_report(tmp_path):
     assert "mesh_depth" in card and f"{psnr:.2f}" in card and "h2r simdata" in card and "--signal nominal" in card
     assert "--steps 30 " in card and "runs/nominal_mesh_depth_s0_30steps" in card
     assert "On 1 more held-out episodes" in card
+
+
+def test_claim_intervals_resample_whole_episodes():
+    """Clips of one episode move together: the episode interval spans the two episodes' means, the clip one not."""
+    experiment = _module(REPO / "benchmarks" / "experiment.py")
+    assert experiment.episode_of("episode_000036_moving_00034") == "episode_000036"
+    a = {f"episode_00000{e}_{cam}_{start:05d}": {"psnr": 1.0 if e == 0 else -1.0}
+         for e in (0, 1) for cam in ("fixed", "moving") for start in range(0, 85, 17)}
+    b = {name: {"psnr": 0.0} for name in a}
+    d = experiment.paired_difference(a, b, "psnr")
+    assert d["mean"] == 0.0 and d["clips"] == 20 and d["episodes"] == 2
+    assert d["episodes_ci"] == (-1.0, 1.0)
+    assert -0.6 < d["clips_ci"][0] < -0.2 and 0.2 < d["clips_ci"][1] < 0.6
 
 
 def _module(path: Path):
