@@ -49,6 +49,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from h2r.prepare import SUMMARY_FILE, episode_of
+from h2r.sim.dataset import INDEX_FILE
 from worldmodel.checkpoint import read_weights
 
 REPO = Path(__file__).resolve().parent.parent
@@ -159,11 +161,11 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
         episodes = work / f"{prefix}episodes"
         runner.h2r(["simdata", "-o", str(episodes), "--episodes", str(n_episodes), "--robot", robot,
                     "--size", scale.size, "--frames", str(scale.episode_frames), "--seed", str(seed), "--workers",
-                    str(scale.workers)], episodes / "episodes.json")  # the index is written last
+                    str(scale.workers)], episodes / INDEX_FILE)  # the index is written last
         for signal in signals:
             clips = work / f"{prefix}clips_{signal}"
             runner.h2r(["prepare", str(episodes), "-o", str(clips), "--frames", str(scale.clip_frames),
-                        "--size", scale.size, "--signal", signal, "--heldout", str(heldout)], clips / "summary.json")
+                        "--size", scale.size, "--signal", signal, "--heldout", str(heldout)], clips / SUMMARY_FILE)
     train_s: dict[str, float | None] = {}  # per finished run, from its checkpoint
     results: dict[str, dict[int, dict]] = {}
     test_results: dict[str, dict[int, dict]] = {}
@@ -183,18 +185,24 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
             if meta.get("step") == steps:  # the run's own training time, over all its resumed segments
                 train_s[run.name] = meta.get("train_s")
             out = work / "eval" / f"{v.name}_s{seed}.json"
-            strip = ["--strip", str(work / "eval" / f"{v.name}_s{seed}.png")]
-            runner.h2r(["eval", "--model", str(run), "--data", str(work / f"clips_{v.test_signal}"),
-                        "--mask-data", str(work / "clips_logged"), "--seed", str(seed), *strip, "-o", str(out)], out)
-            if out.is_file():
-                results[v.name][seed] = json.loads(out.read_text())
-            if v.name in TEST_VARIANTS:
-                out = work / "eval_test" / f"{v.name}_s{seed}.json"
-                runner.h2r(["eval", "--model", str(run), "--data", str(work / "test_clips_nominal"), "--mask-data",
-                            str(work / "test_clips_logged"), "--seed", str(seed), "-o", str(out)], out)
-                if out.is_file():
-                    test_results.setdefault(v.name, {})[seed] = json.loads(out.read_text())
+            strip = ["--strip", str(out.with_suffix(".png"))]
+            if (evaluation := _evaluate(runner, run, work, f"clips_{v.test_signal}", "clips_logged", seed, out,
+                                        strip)) is not None:
+                results[v.name][seed] = evaluation
+            if v.name in TEST_VARIANTS and (evaluation := _evaluate(
+                    runner, run, work, "test_clips_nominal", "test_clips_logged", seed,
+                    work / "eval_test" / f"{v.name}_s{seed}.json")) is not None:
+                test_results.setdefault(v.name, {})[seed] = evaluation
     return {"results": results, "test_results": test_results, "train_s": train_s}
+
+
+def _evaluate(runner: Runner, run: Path, work: Path, clips: str, mask_clips: str, seed: int, out: Path,
+              extra: tuple[str, ...] | list[str] = ()) -> dict | None:
+    """`h2r eval` of ``run`` on the held-out clips of ``work/clips`` (robot mask from ``work/mask_clips``)
+    into ``out``; its results, or None when it has not run (--report-only)."""
+    runner.h2r(["eval", "--model", str(run), "--data", str(work / clips), "--mask-data", str(work / mask_clips),
+                "--seed", str(seed), *extra, "-o", str(out)], out)
+    return json.loads(out.read_text()) if out.is_file() else None
 
 
 def _checkpoint_meta(run: Path) -> dict:
@@ -216,25 +224,19 @@ def stat(values: list[float | None]) -> str:
     return f"{np.mean(vals):.3f}" + (f" ± {np.std(vals, ddof=1):.3f}" if len(vals) > 1 else "")
 
 
-def episode_of(clip: str) -> str:
-    """The episode of a clip named by `h2r prepare` (``{episode}_{camera}_{start}``)."""
-    return clip.rsplit("_", 2)[0]
-
-
 def paired_difference(a: dict, b: dict, key: str, draws: int = 2000) -> dict:
     """Mean over clips of a[key] - b[key] (per-clip metrics of two methods on the same clips), with 95% bootstrap
     intervals (fixed resampling seed) that resample clips and, since clips of one episode share its motion,
     whole episodes; plus the numbers of clips and episodes with both values."""
     names = [n for n in a if n in b and a[n].get(key) is not None and b[n].get(key) is not None]
     diff = np.array([a[n][key] - b[n][key] for n in names])
-    episodes = sorted({episode_of(n) for n in names})
+    episodes, index = np.unique([episode_of(n) for n in names], return_inverse=True)
     out = {"mean": float("nan"), "clips_ci": (float("nan"),) * 2, "episodes_ci": (float("nan"),) * 2,
            "clips": len(diff), "episodes": len(episodes)}
     if not len(diff):
         return out
     rng = np.random.default_rng(0)
     clip_means = diff[rng.integers(0, len(diff), (draws, len(diff)))].mean(axis=1)
-    index = np.array([episodes.index(episode_of(n)) for n in names])
     sums, counts = np.bincount(index, diff), np.bincount(index)
     picks = rng.integers(0, len(episodes), (draws, len(episodes)))
     episode_means = sums[picks].sum(axis=1) / counts[picks].sum(axis=1)
@@ -310,7 +312,7 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
     setup = (f"Data: {scale.episodes} simulated `{robot}` episodes of {scale.episode_frames} frames at {scale.size}, "
              f"{scale.clip_frames}-frame clips, held-out share {scale.heldout} by episode ({first['clips']} "
              f"held-out clips, {first['clips_with_motion']} with moving-object pixels, which are "
-             f"{100 * np.mean(list(first['moving_fraction'].values())):.3f}% of all held-out pixels). Training: config "
+             f"{_moving_share(first):.3f}% of all held-out pixels). Training: config "
              f"`{scale.config}`, {scale.steps} steps, seeds {', '.join(map(str, seeds))} (mean ± sample sd over "
              "seeds); sampling with each model's default steps, noise seed = training seed. Metrics: held-out "
              "means (definitions in `worldmodel/metrics.py`): moving-object pixels differ from the static frame by "
@@ -369,14 +371,19 @@ def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: s
     if not done:
         return lines + ["Not run yet.", ""]
     first = test_results[done[0].name][seed]
-    share = 100 * np.mean(list(first["moving_fraction"].values()))
-    lines += [(f"{first['clips']} clips, {first['clips_with_motion']} with moving-object pixels ({share:.3f}% of "
+    lines += [(f"{first['clips']} clips, {first['clips_with_motion']} with moving-object pixels "
+               f"({_moving_share(first):.3f}% of "
                "all pixels)."), "", header]
     lines += [metric_row(v.title(scale.steps), [r["methods"]["model"] for r in test_results[v.name].values()], metrics)
               for v in done]
     lines += [metric_row(f"{method} baseline", [first["methods"][method]], metrics) for method in ("static", "composite")]
     claims = tuple(c for c in CLAIMS if c[3] == "psnr_moving" and {c[1][0], c[2][0]} <= set(TEST_VARIANTS))
     return lines + ["", *claim_lines(test_results, seed, claims), ""]
+
+
+def _moving_share(evaluation: dict) -> float:
+    """Moving-object pixels as a percentage of an evaluation's pixels (its clips are equal-sized)."""
+    return 100 * float(np.mean(list(evaluation["moving_fraction"].values())))
 
 
 def _num(value: float | None) -> str:
@@ -395,7 +402,7 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
     variant = next(v for v in VARIANTS if v.name == "default")
     name = variant.run_name(seed, scale.steps)
     source = work / "runs" / name / "checkpoint"
-    meta = _checkpoint_meta(work / "runs" / name)
+    meta = _checkpoint_meta(source.parent)
     evaluation = run["results"]["default"][seed]
     means = {m: evaluation["methods"][m]["mean"] for m in ("model", "static", "composite")}
     rows = [f"| {m} | " + " | ".join(_num(means[m].get(k)) for k in ("psnr", "ssim", "psnr_moving")) + " |"

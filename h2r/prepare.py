@@ -48,6 +48,16 @@ class PrepareConfig:
             raise H2RError(f"--frames and --size must be positive (got {self.frames}, {self.height}x{self.width})")
 
 
+def clip_name(episode: str, camera: str, start: int) -> str:
+    """A clip's name: ``{episode}_{camera}_{start:05d}`` (camera names hold no underscore)."""
+    return f"{episode}_{camera}_{start:05d}"
+
+
+def episode_of(clip: str) -> str:
+    """The episode a clip named by :func:`clip_name` was cut from."""
+    return clip.rsplit("_", 2)[0]
+
+
 def split_of(episode: str, heldout_fraction: float) -> str:
     """``"heldout"`` for a stable pseudo-random share of episode names, else ``"train"``."""
     return "heldout" if zlib.crc32(episode.encode()) % 10_000 < heldout_fraction * 10_000 else "train"
@@ -91,7 +101,7 @@ def episode_clips(robot: Any, ep: dict[str, np.ndarray], name: str, cfg: Prepare
                 static, scene_depth = _static_context(ep, scene, cam, moving, start, F)
                 conditions, state = model_conditions(robot, q, T_cam_base, camera, static, scene_depth,
                                                      cfg.height, cfg.width, T_world_cam)
-                clips.append(dict(name=f"{name}_{cam}_{start:05d}",
+                clips.append(dict(name=clip_name(name, cam, start),
                                   video=resize_frames(rgb[start:start + F], cfg.height, cfg.width),
                                   static_rgb=conditions["static_rgb"], robot_rgb=conditions["robot_rgb"],
                                   eef_depth=conditions["eef_depth"], scene_depth=conditions.get("scene_depth"),
