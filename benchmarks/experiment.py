@@ -20,6 +20,8 @@ Variants (paper Table 1, Table 2 and the oracle-state diagnostic; same steps, ba
     logged_nominal  logged  -> nominal, the logged-state model tested on nominal renders
     default         nominal -> nominal, mesh_depth trained DEFAULT_STEPS_FACTOR times longer: the model
                     `h2r convert` ships with (`--ship-default`)
+    mesh_depth_moving  nominal -> nominal, mesh_depth with moving-object pixels weighted MOVING_WEIGHT times
+                    in the loss (`h2r train --moving-weight`): a method change, not in the paper
 
 The model-free baselines (static frame, composite) come with every evaluation, on its test clips. The
 moving-object mask of every evaluation excludes the robot rendered from the logged states (where the
@@ -58,8 +60,9 @@ RESULTS = REPO / "benchmarks" / "results" / "experiment.json"
 DEFAULT_MODEL = REPO / "checkpoints" / "default"
 SIGNALS = ("nominal", "raw", "logged")
 DEFAULT_STEPS_FACTOR = 3
+MOVING_WEIGHT = 100.0  # loss weight of moving-object pixels in the `mesh_depth_moving` variant (not tuned)
 TEST_SEED = 2  # simdata seed of the extra held-out episodes (the training episodes use seed 1)
-TEST_VARIANTS = ("mesh_depth", "default")  # evaluated on the extra held-out episodes too
+TEST_VARIANTS = ("mesh_depth", "default", "mesh_depth_moving")  # evaluated on the extra held-out episodes too
 METRICS = (("psnr", "PSNR dB"), ("ssim", "SSIM"), ("psnr_moving", "moving-object PSNR dB"), ("lpips", "LPIPS"))
 
 
@@ -71,9 +74,11 @@ class Variant:
     test_signal: str
     label: str
     steps_factor: int = 1  # training steps, as a multiple of the shared budget
+    moving_weight: float = 1.0  # `h2r train --moving-weight`
 
     def run_name(self, seed: int, steps: int) -> str:
         suffix = f"_{steps * self.steps_factor}steps" if self.steps_factor > 1 else ""
+        suffix += f"_moving{self.moving_weight:g}" if self.moving_weight != 1 else ""
         return f"{self.train_signal}_{self.layout}_s{seed}{suffix}"
 
     def title(self, steps: int) -> str:
@@ -89,13 +94,21 @@ VARIANTS = (
     Variant("logged_nominal", "logged", "mesh_depth", "nominal", "train logged / test nominal"),
     Variant("default", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal (default model)",
             steps_factor=DEFAULT_STEPS_FACTOR),
+    Variant("mesh_depth_moving", "nominal", "mesh_depth", "nominal",
+            f"mesh + depth, nominal, moving-object pixels x{MOVING_WEIGHT:g} in the loss", moving_weight=MOVING_WEIGHT),
 )
 TABLES = (
     ("Conditioning interface (paper Table 1)", ("state", "mesh_depth")),
     ("Robot signal and depth (paper Table 2)", ("mesh_raw", "mesh_nominal", "mesh_depth")),
     ("Oracle-state diagnostic (paper appendix)", ("mesh_depth", "logged_logged", "logged_nominal")),
     ("The default model: a longer run of the mesh + depth command", ("mesh_depth", "default")),
+    ("Moving-object pixels weighted in the loss (a method change, not in the paper)", ("mesh_depth", "mesh_depth_moving")),
 )
+MOVING_NOTE = (f"`mesh_depth_moving` is the `mesh_depth` command with `--moving-weight {MOVING_WEIGHT:g}`: the flow loss "
+               "weighs the target's moving-object pixels (the metric's mask, taken with each clip's own robot render) "
+               f"{MOVING_WEIGHT:g} times. In the full benchmark's training clips they are 0.05% of the pixels, so this makes "
+               "them about 5% of the loss. The variant was added after both held-out sets left the moving-object claims unresolved; "
+               "its one weight was set before its training and not tuned.")
 
 
 @dataclass(frozen=True)
@@ -177,6 +190,8 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
             run = work / "runs" / v.run_name(seed, scale.steps)
             steps = scale.steps * v.steps_factor
             threads = ["--threads", str(runner.threads)] if runner.threads else []
+            if v.moving_weight != 1:
+                threads += ["--moving-weight", f"{v.moving_weight:g}"]
             runner.h2r(["train", "--data", str(work / f"clips_{v.train_signal}"), "--config", config,
                                "--layout", v.layout, "--steps", str(steps), "--seed", str(seed),
                                *threads, "-o", str(run)], _trained(run, steps),
@@ -268,6 +283,14 @@ CLAIMS = (
      "psnr", 0.0),
     ("nominal/nominal beats logged/nominal (PSNR)", ("mesh_depth", "model"), ("logged_nominal", "model"),
      "psnr", 0.0),
+    ("weighting moving-object pixels helps there (weighted vs plain mesh + depth, moving-object PSNR)",
+     ("mesh_depth_moving", "model"), ("mesh_depth", "model"), "psnr_moving", 0.0),
+    ("weighted mesh + depth beats the static baseline on moving-object pixels", ("mesh_depth_moving", "model"),
+     ("mesh_depth_moving", "static"), "psnr_moving", 0.0),
+    ("weighted mesh + depth beats the composite baseline on moving-object pixels", ("mesh_depth_moving", "model"),
+     ("mesh_depth_moving", "composite"), "psnr_moving", 0.0),
+    ("weighting moving-object pixels keeps PSNR (weighted vs plain mesh + depth, PSNR)",
+     ("mesh_depth_moving", "model"), ("mesh_depth", "model"), "psnr", 0.0),
 )
 
 
@@ -326,6 +349,8 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
             lines.append(metric_row(v.title(scale.steps), [r["methods"]["model"] for r in results[name].values()],
                                     metrics))
         lines.append("")
+        if "mesh_depth_moving" in names:
+            lines += [MOVING_NOTE, ""]
     if not results["default"] and (DEFAULT_MODEL / "MODEL_CARD.md").is_file():  # the last table is the default's
         lines += ["The shipped `checkpoints/default` is not from this run (its `default` variant has not finished); "
                   "its `MODEL_CARD.md` says what it was trained on and how it scored.", ""]

@@ -85,6 +85,7 @@ class TrainConfig:
     grad_clip: float = 1.0
     ema_decay: float = 0.999
     cond_dropout: float = 0.1  # probability of dropping the rendered streams and state (for guidance)
+    moving_weight: float = 1.0  # loss weight of moving-object pixels of the target (metrics.clip_moving_mask); 1: plain MSE
     logit_mean: float = 0.0
     logit_std: float = 1.0
     log_every: int = 10
@@ -96,6 +97,10 @@ class TrainConfig:
     grad_checkpointing: bool = False
     bf16: bool = True          # autocast on GPU only
     fsdp: bool = False         # FSDP2 sharding under torchrun (big backbone)
+
+    def __post_init__(self) -> None:
+        if not self.moving_weight > 0:
+            raise WorldModelError(f"moving_weight must be > 0 (1 weights every pixel alike), got {self.moving_weight}")
 
 
 @dataclass(frozen=True)

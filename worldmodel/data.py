@@ -12,6 +12,7 @@ from torch.utils.data import Dataset
 
 from worldmodel.errors import WorldModelError
 from worldmodel.layouts import RENDERED_STREAMS, STATIC_STREAM, Layout, check_streams
+from worldmodel.metrics import clip_moving_mask
 
 SPLITS = ("train", "heldout")
 IMAGE_KEYS = ("video", STATIC_STREAM, *RENDERED_STREAMS)
@@ -83,10 +84,11 @@ class ClipDataset(Dataset):
     """Clips of one split in a directory (recursively, sorted by path), as tensors for ``layout``.
 
     An item is ``{"video": (3,T,H,W), "streams": (3S,T,H,W), "state": (T,D)}``: images in [-1, 1],
-    streams in ``layout.required`` order (static RGB first).
+    streams in ``layout.required`` order (static RGB first); with ``moving``, also ``"moving"``: the
+    (T,H,W) bool moving-object pixels of ``metrics.clip_moving_mask`` (clips must have ``robot_rgb``).
     """
 
-    def __init__(self, root: str | os.PathLike, split: str, layout: Layout):
+    def __init__(self, root: str | os.PathLike, split: str, layout: Layout, moving: bool = False):
         if split not in SPLITS:
             raise WorldModelError(f"split {split!r} is not one of {', '.join(SPLITS)}")
         root = Path(root)
@@ -98,6 +100,10 @@ class ClipDataset(Dataset):
             raise WorldModelError(f"{root}: no {split!r} clips (*.npz written by worldmodel.data.save_clip)")
         first = load_clip(self.paths[0])
         check_streams(layout, {k for k in IMAGE_KEYS if k in first}, f"clip {self.paths[0].name}")
+        if moving and "robot_rgb" not in first:
+            raise WorldModelError(f"clip {self.paths[0].name} has no robot_rgb, which the moving-object loss weight "
+                                  "needs; prepare clips with a robot render or train with moving_weight 1")
+        self.moving = moving
         self.shape = tuple(first["video"].shape)  # (T, H, W, 3)
         self.state_dim = int(first["state"].shape[1])
 
@@ -110,8 +116,11 @@ class ClipDataset(Dataset):
             raise WorldModelError(f"{self.paths[index]}: video shape {clip['video'].shape} differs from "
                                   f"{self.shape} of the first clip; prepare all clips at one size")
         streams = torch.cat([to_unit_range(clip[name]) for name in self.layout.required], dim=0)
-        return {"video": to_unit_range(clip["video"]), "streams": streams,
+        item = {"video": to_unit_range(clip["video"]), "streams": streams,
                 "state": torch.from_numpy(clip["state"].astype(np.float32))}
+        if self.moving:
+            item["moving"] = torch.from_numpy(clip_moving_mask(clip))
+        return item
 
 
 def _split_of(path: Path) -> str:

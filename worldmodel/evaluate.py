@@ -34,9 +34,8 @@ from worldmodel.metrics import (
     PSNR_CAP_DB,
     ROBOT_DILATE_PX,
     LpipsFn,
-    moving_mask,
+    clip_moving_mask,
     psnr,
-    robot_mask,
     ssim,
 )
 from worldmodel.sample import generate
@@ -53,17 +52,6 @@ def composite(static_rgb: np.ndarray, robot_rgb: np.ndarray) -> np.ndarray:
 def baselines(clip: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The model-free predictions for one clip, by name."""
     return {"static": clip["static_rgb"], "composite": composite(clip["static_rgb"], clip["robot_rgb"])}
-
-
-def clip_moving_mask(clip: dict[str, np.ndarray], robot_rgb: np.ndarray | None = None) -> np.ndarray:
-    """(T, H, W) bool moving-object pixels of one clip (definition in the module docstring), excluding
-    the robot of ``robot_rgb`` (default: the clip's own)."""
-    static = clip["static_rgb"]
-    robot_rgb = clip["robot_rgb"] if robot_rgb is None else robot_rgb
-    robot = robot_mask(robot_rgb)
-    if (static == static[:1]).all():
-        robot = robot | robot_mask(robot_rgb[:1])
-    return moving_mask(clip["video"], static, robot)
 
 
 def clip_metrics(pred: np.ndarray, target: np.ndarray, moving: np.ndarray,

@@ -11,9 +11,10 @@ Videos are (T, H, W, 3) uint8 RGB. Definitions:
 * **Moving-object mask** (``moving_mask``): pixel (t, y, x) is "moving" when its colour in the target
   differs from the static context at (t, y, x) by more than ``MOVING_THRESHOLD`` grey levels in some
   channel, and it is not a robot pixel. Robot pixels are the rendered robot's (``robot_rgb`` not black),
-  dilated by ``ROBOT_DILATE_PX`` to absorb rendering/antialiasing misalignment; callers add the robot of
-  the static frame when the static context is a frame that shows the robot (a fixed camera's first
-  frame). **Moving PSNR** is the PSNR over the masked pixels (all channels); NaN when the mask is empty.
+  dilated by ``ROBOT_DILATE_PX`` to absorb rendering/antialiasing misalignment; ``clip_moving_mask`` adds
+  the robot of the static frame when the static context is a frame that shows the robot (a fixed
+  camera's first frame). The training loss can weight these pixels (``TrainConfig.moving_weight``).
+  **Moving PSNR** is the PSNR over the masked pixels (all channels); NaN when the mask is empty.
 * **LPIPS** (AlexNet) only when the ``lpips`` package and both its weights and torchvision's AlexNet
   weights are already on disk; nothing is downloaded.
 """
@@ -114,6 +115,18 @@ def moving_mask(target: np.ndarray, static_rgb: np.ndarray, robot: np.ndarray,
     _check_pair(static_rgb, target)
     diff = np.abs(np.asarray(target, np.int16) - np.asarray(static_rgb, np.int16)).max(axis=-1)
     return (diff > threshold) & ~np.asarray(robot, bool)
+
+
+def clip_moving_mask(clip: dict[str, np.ndarray], robot_rgb: np.ndarray | None = None) -> np.ndarray:
+    """(T, H, W) bool moving-object pixels of one clip (``video``, ``static_rgb``), excluding the robot of
+    ``robot_rgb`` (default: the clip's own) and, when the static context is one repeated frame (a fixed
+    camera's first frame, which shows the robot), the robot of frame 0 too."""
+    static = clip["static_rgb"]
+    robot_rgb = clip["robot_rgb"] if robot_rgb is None else robot_rgb
+    robot = robot_mask(robot_rgb)
+    if (static == static[:1]).all():
+        robot = robot | robot_mask(robot_rgb[:1])
+    return moving_mask(clip["video"], static, robot)
 
 
 LpipsFn = Callable[[np.ndarray, np.ndarray], float]

@@ -71,7 +71,7 @@ def sample_generator(seed: int, index: int) -> torch.Generator:
 def make_batch(dataset: ClipDataset, samples: list[tuple[int, int]], frames: int, seed: int,
                random_crop: bool) -> dict[str, Any]:
     """Load and crop ``(sample key, clip index)`` pairs; attach each sample's generator."""
-    videos, streams, states, gens = [], [], [], []
+    videos, streams, states, moving, gens = [], [], [], [], []
     for key, clip_index in samples:
         gen = sample_generator(seed, key)
         item = dataset[clip_index]
@@ -80,9 +80,14 @@ def make_batch(dataset: ClipDataset, samples: list[tuple[int, int]], frames: int
         videos.append(item["video"][:, start:start + frames])
         streams.append(item["streams"][:, start:start + frames])
         states.append(item["state"][start:start + frames])
+        if "moving" in item:
+            moving.append(item["moving"][start:start + frames])
         gens.append(gen)
-    return {"video": torch.stack(videos), "streams": torch.stack(streams), "state": torch.stack(states),
-            "generators": gens}
+    batch = {"video": torch.stack(videos), "streams": torch.stack(streams), "state": torch.stack(states),
+             "generators": gens}
+    if moving:
+        batch["moving"] = torch.stack(moving)  # (B, T, H, W) bool
+    return batch
 
 
 def training_samples(seed: int, first: int, count: int, n_clips: int) -> list[tuple[int, int]]:
@@ -96,7 +101,8 @@ def _permutation(seed: int, epoch: int, n: int) -> torch.Tensor:
 
 def flow_loss(model: nn.Module, core: nn.Module, batch: dict[str, Any], cfg: TrainConfig,
               shift: float, device: torch.device, dropout: float) -> torch.Tensor:
-    """Mean squared velocity error of one batch (noise and dropout from the per-sample generators)."""
+    """Mean squared velocity error of one batch (noise and dropout from the per-sample generators);
+    latent cells over the batch's ``moving`` pixels, when it has them, weigh ``cfg.moving_weight``."""
     with torch.no_grad():
         z0, cond = core.encode(batch["video"].to(device), batch["streams"].to(device))
     gens = batch["generators"]
@@ -108,7 +114,11 @@ def flow_loss(model: nn.Module, core: nn.Module, batch: dict[str, Any], cfg: Tra
     z_s, target = noisy_and_target(z0, noise, sigma)
     with torch.autocast("cuda", torch.bfloat16, enabled=device.type == "cuda" and cfg.bf16):
         v = model(z_s, sigma, cond, state)
-    return F.mse_loss(v.float(), target.float())
+    error = (v.float() - target.float()) ** 2
+    if "moving" not in batch:
+        return error.mean()
+    moving = F.adaptive_max_pool3d(batch["moving"].to(device, torch.float32)[:, None], z0.shape[2:])  # (B,1,T',h,w)
+    return (error * (1 + (cfg.moving_weight - 1) * moving)).mean()
 
 
 class EMA:
@@ -136,7 +146,7 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
     cfg = run.train
     out_dir = Path(out_dir)
     layout = get_layout(run.model.layout)
-    train_set = ClipDataset(data_dir, "train", layout)
+    train_set = ClipDataset(data_dir, "train", layout, moving=cfg.moving_weight != 1)
     heldout = _optional_split(data_dir, "heldout", layout)
     model_cfg = _fit_to_data(run.model, train_set)
     torch.manual_seed(cfg.seed)
@@ -217,7 +227,7 @@ def _optional_split(root: str | os.PathLike, split: str, layout: Any) -> ClipDat
 @torch.no_grad()
 def heldout_loss(model: nn.Module, core: nn.Module, data: ClipDataset, frames: int, cfg: TrainConfig,
                  shift: float, device: torch.device) -> float:
-    """Flow loss over every held-out clip with fixed noise, so evaluations are comparable over time."""
+    """Plain (unweighted) flow loss over every held-out clip with fixed noise, comparable over time and runs."""
     was_training = model.training
     model.eval()
     losses = []

@@ -25,6 +25,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--batch-size", type=int, help="clips per step and process")
     p.add_argument("--lr", type=float, help="peak learning rate")
     p.add_argument("--seed", type=int, help="seed of data order, noise and initialisation")
+    p.add_argument("--moving-weight", type=float, metavar="W",
+                   help="loss weight of moving-object pixels, where the target differs from the static frame "
+                        "outside the rendered robot (default 1: every pixel alike)")
     p.add_argument("--ckpt-every", type=int, help="steps between checkpoints")
     p.add_argument("--threads", type=int, help="CPU threads for torch (default: torch's choice; on a CPU shared with other jobs "
                         "1 is often several times faster)")
@@ -55,6 +58,7 @@ def _train(args: argparse.Namespace, out: Path, rank0: bool) -> int:
     base = load_run_config(args.config)
     run_cfg = RunConfig(replace(base.model, layout=args.layout),
                         replace(base.train, steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
+                                moving_weight=args.moving_weight,
                                 ckpt_every=args.ckpt_every))
     with progress_bar(run_cfg.train.steps, "train", unit="step") as bar:
         def on_log(record: dict) -> None:  # rank 0 only

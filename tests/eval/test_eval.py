@@ -15,8 +15,8 @@ from worldmodel.checkpoint import build_model, save_checkpoint
 from worldmodel.config import TinyModelConfig, TrainConfig
 from worldmodel.data import save_clip
 from worldmodel.errors import WorldModelError
-from worldmodel.evaluate import baselines, clip_moving_mask, evaluate, frame_strip
-from worldmodel.metrics import PSNR_CAP_DB, psnr
+from worldmodel.evaluate import baselines, evaluate, frame_strip
+from worldmodel.metrics import PSNR_CAP_DB, clip_moving_mask, psnr
 
 FRAMES, H, W = 6, 16, 32
 
