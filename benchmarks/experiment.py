@@ -2,7 +2,7 @@
 held-out evaluation, and a markdown report with frame strips.
 
     python benchmarks/experiment.py [--quick] [--work DIR] [--out DIR] [--steps N] [--seeds 0 1 2]
-                                    [--only VARIANT ...]
+                                    [--only VARIANT ...] [--verify VARIANT ...]
 
 Stages, each an `h2r` command (printed, recorded in the report, skipped when its output exists):
 `h2r simdata` -> `h2r prepare` once per robot signal (nominal, raw, logged) -> `h2r train` per
@@ -31,6 +31,7 @@ variants; a last run without it finds their outputs and writes the report. `logg
 `logged_nominal` share one training run: give them to one process (`h2r train` refuses a run folder
 that another process is training).
 Full run: 48 episodes at 64x112, 17-frame clips, the `tiny` preset (hours on 2 CPU cores).
+`--verify` retrains variants from scratch into WORK/verify and reports whether the weights came out the same.
 `--quick`: 3 episodes at 32x48, 9-frame clips, a 1-block model and 10 steps (minutes; a smoke test).
 """
 
@@ -160,9 +161,10 @@ class Runner:
 
 
 def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, robot: str,
-                   only: tuple[str, ...] = ()) -> dict:
+                   only: tuple[str, ...] = (), verify: tuple[str, ...] = ()) -> dict:
     """All stages; returns {variant: {seed: eval results}}, the same for the extra held-out episodes
-    (``test_results``, TEST_VARIANTS only) and training wall times."""
+    (``test_results``, TEST_VARIANTS only), training wall times, and the retraining checks (``reproduced``)
+    of the ``verify`` variants and of any earlier ones found in ``work/verify``."""
     config = scale.config
     if config == "quick":
         config = str(work / "quick_config.json")
@@ -182,6 +184,7 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
     train_s: dict[str, float | None] = {}  # per finished run, from its checkpoint
     results: dict[str, dict[int, dict]] = {}
     test_results: dict[str, dict[int, dict]] = {}
+    reproduced: dict[str, dict] = {}
     for v in VARIANTS:
         if only and v.name not in only:
             continue
@@ -189,13 +192,12 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
         for seed in seeds:
             run = work / "runs" / v.run_name(seed, scale.steps)
             steps = scale.steps * v.steps_factor
-            threads = ["--threads", str(runner.threads)] if runner.threads else []
-            if v.moving_weight != 1:
-                threads += ["--moving-weight", f"{v.moving_weight:g}"]
-            runner.h2r(["train", "--data", str(work / f"clips_{v.train_signal}"), "--config", config,
-                               "--layout", v.layout, "--steps", str(steps), "--seed", str(seed),
-                               *threads, "-o", str(run)], _trained(run, steps),
-                              ("--resume",) if (run / "checkpoint" / "train_state.safetensors").is_file() else ())
+            _train(runner, v, work, config, seed, steps, run)
+            again = work / "verify" / run.name
+            if v.name in verify or _trained(again, steps):
+                _train(runner, v, work, config, seed, steps, again)
+                if _trained(run, steps) and _trained(again, steps):
+                    reproduced[run.name] = _compare_weights(run, again)
             meta = _checkpoint_meta(run)
             if meta.get("step") == steps:  # the run's own training time, over all its resumed segments
                 train_s[run.name] = meta.get("train_s")
@@ -208,7 +210,25 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
                     runner, run, work, "test_clips_nominal", "test_clips_logged", seed,
                     work / "eval_test" / f"{v.name}_s{seed}.json")) is not None:
                 test_results.setdefault(v.name, {})[seed] = evaluation
-    return {"results": results, "test_results": test_results, "train_s": train_s}
+    return {"results": results, "test_results": test_results, "train_s": train_s, "reproduced": reproduced}
+
+
+def _train(runner: Runner, v: Variant, work: Path, config: str, seed: int, steps: int, run: Path) -> None:
+    """`h2r train` of variant ``v`` into ``run``, resumed when a killed run left its state."""
+    options = ["--threads", str(runner.threads)] if runner.threads else []
+    if v.moving_weight != 1:
+        options += ["--moving-weight", f"{v.moving_weight:g}"]
+    runner.h2r(["train", "--data", str(work / f"clips_{v.train_signal}"), "--config", config, "--layout", v.layout,
+                "--steps", str(steps), "--seed", str(seed), *options, "-o", str(run)], _trained(run, steps),
+               ("--resume",) if (run / "checkpoint" / "train_state.safetensors").is_file() else ())
+
+
+def _compare_weights(run: Path, again: Path) -> dict:
+    """How far the weights of a retrained run are from the original's (None: different tensors)."""
+    a, b = (read_weights(r / "checkpoint" / "model.safetensors") for r in (run, again))
+    diff = max(float((a[k].double() - b[k].double()).abs().max()) for k in a) if a.keys() == b.keys() else None
+    return {"identical": diff == 0.0, "max_abs_weight_diff": diff,
+            "code_versions": [_checkpoint_meta(r).get("code_version", "") for r in (run, again)]}
 
 
 def _evaluate(runner: Runner, run: Path, work: Path, clips: str, mask_clips: str, seed: int, out: Path,
@@ -378,11 +398,28 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
         png = Path(results[v.name][seeds[0]]["strip"]["png"])
         (out / f"strip_{v.name}.png").write_bytes(png.read_bytes())
         lines.append(f"**{v.title(scale.steps)}**  \n![{v.name}](results/strip_{v.name}.png)\n")
+    lines += reproduced_section(run.get("reproduced", {}))
     lines += ["## Training wall time", "", "Runs may have shared the CPU with each other (`--only` in several "
               "processes), so these say what a run cost here, not how the variants compare in speed.", ""]
     lines += [f"- {k}: {_wall(s)}" for k, s in run["train_s"].items()]
     lines += ["", "## Commands", "", "```"] + runner.commands + ["```", ""]
     return "\n".join(lines)
+
+
+def reproduced_section(reproduced: dict) -> list[str]:
+    """The report's section on runs retrained from scratch (`--verify`) and compared with the originals."""
+    if not reproduced:
+        return []
+    lines = ["## Reproducibility", "", ("Runs retrained from scratch by `--verify` with the same command (into "
+             "`verify/` of the work folder; commands below), their weights compared with the original run's. "
+             "Evaluation is deterministic (fixed sampling seed), so identical weights give identical numbers."), ""]
+    for name, check in reproduced.items():
+        diff = check["max_abs_weight_diff"]
+        result = ("weights bit-identical" if check["identical"] else "different tensors" if diff is None
+                  else f"weights differ, max |difference| {diff:.3g}: evaluate `verify/{name}` to compare")
+        first, rerun = check["code_versions"]
+        lines.append(f"- `{name}`: {result} (trained by {first}, retrained by {rerun})")
+    return lines + [""]
 
 
 def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: str, metrics: list[str]) -> list[str]:
@@ -485,6 +522,8 @@ def main() -> None:
                    help="copy the default variant's checkpoint (first seed) to checkpoints/default with a model card")
     p.add_argument("--only", nargs="+", choices=[v.name for v in VARIANTS], default=(),
                    help="run only these variants and write no report")
+    p.add_argument("--verify", nargs="+", choices=[v.name for v in VARIANTS], default=(),
+                   help="retrain these variants from scratch (each seed) and compare their weights with the runs'")
     args = p.parse_args()
     if args.ship_default and (args.quick or args.only):
         p.error("--ship-default needs the full experiment (no --quick, no --only)")
@@ -494,7 +533,7 @@ def main() -> None:
     out = args.out or (args.work / "report" if args.quick else REPO / "docs")
     runner = Runner(args.threads, dry=args.report_only)
     start = time.perf_counter()
-    run = run_experiment(args.work, scale, args.seeds, runner, args.robot, tuple(args.only))
+    run = run_experiment(args.work, scale, args.seeds, runner, args.robot, tuple(args.only), tuple(args.verify))
     if args.only:
         print(f"finished {', '.join(args.only)}; rerun without --only for the report")
         return

@@ -16,7 +16,8 @@ REPO = Path(__file__).resolve().parents[2]
 def test_quick_experiment_writes_the_report(tmp_path):
     out = tmp_path / "report"
     subprocess.run([sys.executable, str(REPO / "benchmarks" / "experiment.py"), "--quick", "--work",
-                    str(tmp_path / "work"), "--out", str(out), "--threads", "1"], check=True, cwd=REPO)
+                    str(tmp_path / "work"), "--out", str(out), "--threads", "1", "--verify", "mesh_depth"],
+                   check=True, cwd=REPO)
     text = (out / "results.md").read_text()
     for heading in ("paper Table 1", "paper Table 2", "Oracle-state", "Model-free baselines", "## Commands",
                     "## Moving-object pixels on 1 more held-out episodes", "a method change, not in the paper"):
@@ -36,6 +37,8 @@ def test_quick_experiment_writes_the_report(tmp_path):
     extra = data["test_results"]["default"]["0"]
     assert extra["data"].endswith("test_clips_nominal") and extra["clips"] > 0
     assert "--heldout 1\n" in text and "--seed 2 " in text
+    assert data["reproduced"]["nominal_mesh_depth_s0"]["identical"]  # retrained from scratch, same weights
+    assert "## Reproducibility" in text and "`nominal_mesh_depth_s0`: weights bit-identical" in text
 
     again = subprocess.run([sys.executable, str(REPO / "benchmarks" / "experiment.py"), "--quick", "--work",
                             str(tmp_path / "work"), "--out", str(tmp_path / "again"), "--report-only", "--threads", "1"],
