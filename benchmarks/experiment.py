@@ -433,6 +433,8 @@ def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: s
     if not done:
         return lines + ["Not run yet.", ""]
     first = test_results[done[0].name][seed]
+    if any(v.moving_weight != 1 for v in done):
+        lines[-2] += " The loss-weighted variant came after those results (its note above)."
     lines += [(f"{first['clips']} clips, {first['clips_with_motion']} with moving-object pixels "
                f"({_moving_share(first):.3f}% of "
                "all pixels)."), "", header]
