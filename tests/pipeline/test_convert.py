@@ -187,11 +187,12 @@ def test_example_clip_with_the_default_model(tmp_path):
 def test_the_default_model_recipe_matches_the_shipped_checkpoint():
     """examples/default_model.yaml (what train_default_model.sh trains) is the config of checkpoints/default."""
     from h2r.pipeline import default_model_path
-    from worldmodel.config import load_run_config, to_dict
+    from worldmodel.config import load_run_config, model_config_from_dict, train_config_from_dict
 
     if default_model_path() is None:
         pytest.skip("no checkpoints/default in this checkout")
     shipped = json.loads((default_model_path() / "config.json").read_text())
     recipe = load_run_config("examples/default_model.yaml")
-    assert json.loads(json.dumps(to_dict(recipe.model))) == shipped["model"]
-    assert json.loads(json.dumps(to_dict(recipe.train))) == shipped["train"]
+    # read as the loader does: a field the checkpoint predates takes its default
+    assert model_config_from_dict(shipped["model"]) == recipe.model
+    assert train_config_from_dict(shipped["train"]) == recipe.train
