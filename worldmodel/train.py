@@ -32,7 +32,7 @@ from worldmodel.checkpoint import (
     read_meta,
     save_checkpoint,
 )
-from worldmodel.config import RunConfig, TrainConfig, replace, resolution_shift, to_dict
+from worldmodel.config import RunConfig, TrainConfig, replace, resolution_shift, to_dict, train_config_from_dict
 from worldmodel.data import ClipDataset, to_uint8
 from worldmodel.errors import WorldModelError
 from worldmodel.flow import (
@@ -44,6 +44,7 @@ from worldmodel.flow import (
 from worldmodel.layouts import get_layout
 
 METRICS_FILE = "metrics.jsonl"
+RESUMABLE_FIELDS = ("steps", "log_every", "eval_every", "ckpt_every", "sample_every", "sample_steps")  # may change on --resume
 _HELDOUT_KEY = 1 << 40  # sample-index offset so held-out noise never coincides with training noise
 
 
@@ -158,7 +159,7 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
     model = distributed.wrap(core, cfg.fsdp, world, device)
     trainable = [p for p in core.parameters() if p.requires_grad]  # after wrapping: FSDP2 swaps them
     optimizer = torch.optim.AdamW(trainable, lr=cfg.lr, betas=cfg.betas, weight_decay=cfg.weight_decay)
-    start, earlier_s = _restore(out_dir, core, model, optimizer, ema) if resume else (0, 0.0)
+    start, earlier_s = _restore(out_dir, core, model, optimizer, ema, cfg) if resume else (0, 0.0)
     started = time.monotonic()
     if rank == 0:
         _trim_metrics(out_dir / METRICS_FILE, start)
@@ -277,9 +278,10 @@ def _save(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.opt
 
 
 def _restore(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer,
-             ema: EMA | None) -> tuple[int, float | None]:
+             ema: EMA | None, cfg: TrainConfig) -> tuple[int, float | None]:
     """Load the run's last checkpoint; returns its step and the training wall seconds up to it (None when
-    a checkpoint of an older version did not record them)."""
+    a checkpoint of an older version did not record them). Refuses a training config that changes the
+    objective or the optimisation (anything but the length and the logging/checkpoint cadence)."""
     directory = out_dir / CHECKPOINT_DIR
     if not (directory / "train_state.safetensors").is_file():
         raise WorldModelError(f"{out_dir}: nothing to resume (no {CHECKPOINT_DIR}/train_state.safetensors); "
@@ -291,6 +293,12 @@ def _restore(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.
         raise WorldModelError(f"{directory}: was trained with a different model config ({', '.join(changed)}: "
                               f"{', '.join(str(meta['model'].get(k)) for k in changed)}); resume with the same "
                               "--config/--layout or start a new RUN_DIR")
+    earlier, now = to_dict(train_config_from_dict(meta["train"])), to_dict(cfg)
+    changed = sorted(k for k in now if k not in RESUMABLE_FIELDS and earlier[k] != now[k])
+    if changed:
+        raise WorldModelError(f"{directory}: was trained with {', '.join(f'{k} {earlier[k]}' for k in changed)}, "
+                              f"not {', '.join(f'{k} {now[k]}' for k in changed)}; resume with the same training "
+                              "options or start a new RUN_DIR")
     state = load_file(str(directory / "train_state.safetensors"))
     opt_meta = json.loads((directory / "train_state.json").read_text())
     distributed.load_train_state(core, model, optimizer, state, opt_meta)

@@ -14,7 +14,7 @@ from worldmodel.checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
-from worldmodel.config import TinyModelConfig, TrainConfig
+from worldmodel.config import TinyModelConfig, TrainConfig, replace
 from worldmodel.errors import WorldModelError
 from worldmodel.model import VideoDiT
 from worldmodel.sample import generate
@@ -84,7 +84,7 @@ def test_corrupt_or_mismatched_checkpoints_are_clear_errors(tmp_path):
         load_checkpoint(tmp_path)
 
 
-def test_resume_with_another_layout_names_the_difference(tmp_path):
+def test_resume_with_another_layout_or_objective_names_the_difference(tmp_path):
     from synthetic import write_clips
 
     from worldmodel.config import RunConfig
@@ -95,3 +95,8 @@ def test_resume_with_another_layout_names_the_difference(tmp_path):
     train(RunConfig(TinyModelConfig(layout="mesh_depth", **SMALL), cfg), clips, tmp_path / "run")
     with pytest.raises(WorldModelError, match=r"different model config \(layout: mesh_depth\)"):
         train(RunConfig(TinyModelConfig(layout="mesh", **SMALL), cfg), clips, tmp_path / "run", resume=True)
+    with pytest.raises(WorldModelError, match=r"was trained with moving_weight 1.0, not moving_weight 100.0"):
+        train(RunConfig(TinyModelConfig(layout="mesh_depth", **SMALL), replace(cfg, moving_weight=100.0)), clips,
+              tmp_path / "run", resume=True)
+    train(RunConfig(TinyModelConfig(layout="mesh_depth", **SMALL), replace(cfg, steps=2, ckpt_every=5)), clips,
+          tmp_path / "run", resume=True)  # a longer run, another checkpoint cadence: allowed
