@@ -55,6 +55,7 @@ import torch
 from h2r.prepare import SUMMARY_FILE, episode_of
 from h2r.sim.dataset import INDEX_FILE
 from worldmodel.checkpoint import read_weights
+from worldmodel.evaluate import BASELINES
 
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / "benchmarks" / "results" / "experiment.json"
@@ -98,18 +99,19 @@ VARIANTS = (
     Variant("mesh_depth_moving", "nominal", "mesh_depth", "nominal",
             f"mesh + depth, nominal, moving-object pixels x{MOVING_WEIGHT:g} in the loss", moving_weight=MOVING_WEIGHT),
 )
-TABLES = (
-    ("Conditioning interface (paper Table 1)", ("state", "mesh_depth")),
-    ("Robot signal and depth (paper Table 2)", ("mesh_raw", "mesh_nominal", "mesh_depth")),
-    ("Oracle-state diagnostic (paper appendix)", ("mesh_depth", "logged_logged", "logged_nominal")),
-    ("The default model: a longer run of the mesh + depth command", ("mesh_depth", "default")),
-    ("Moving-object pixels weighted in the loss (a method change, not in the paper)", ("mesh_depth", "mesh_depth_moving")),
-)
 MOVING_NOTE = (f"`mesh_depth_moving` is the `mesh_depth` command with `--moving-weight {MOVING_WEIGHT:g}`: the flow loss "
                "weighs the target's moving-object pixels (the metric's mask, taken with each clip's own robot render) "
                f"{MOVING_WEIGHT:g} times. In the full benchmark's training clips they are 0.05% of the pixels, so this makes "
                "them about 5% of the loss. The variant was added after both held-out sets left the moving-object claims unresolved; "
                "its one weight was set before its training and not tuned.")
+TABLES = (  # (title, variants, note under the table)
+    ("Conditioning interface (paper Table 1)", ("state", "mesh_depth"), ""),
+    ("Robot signal and depth (paper Table 2)", ("mesh_raw", "mesh_nominal", "mesh_depth"), ""),
+    ("Oracle-state diagnostic (paper appendix)", ("mesh_depth", "logged_logged", "logged_nominal"), ""),
+    ("The default model: a longer run of the mesh + depth command", ("mesh_depth", "default"), ""),
+    ("Moving-object pixels weighted in the loss (a method change, not in the paper)",
+     ("mesh_depth", "mesh_depth_moving"), MOVING_NOTE),
+)
 
 
 @dataclass(frozen=True)
@@ -193,14 +195,15 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
             run = work / "runs" / v.run_name(seed, scale.steps)
             steps = scale.steps * v.steps_factor
             _train(runner, v, work, config, seed, steps, run)
-            again = work / "verify" / run.name
-            if v.name in verify or _trained(again, steps):
-                _train(runner, v, work, config, seed, steps, again)
-                if _trained(run, steps) and _trained(again, steps):
-                    reproduced[run.name] = _compare_weights(run, again)
             meta = _checkpoint_meta(run)
-            if meta.get("step") == steps:  # the run's own training time, over all its resumed segments
+            trained = meta.get("step") == steps
+            if trained:  # the run's own training time, over all its resumed segments
                 train_s[run.name] = meta.get("train_s")
+            again = work / "verify" / run.name
+            if run.name not in reproduced and (v.name in verify or _trained(again, steps)):
+                _train(runner, v, work, config, seed, steps, again)
+                if trained and _trained(again, steps):
+                    reproduced[run.name] = _compare_weights(run, again)
             out = work / "eval" / f"{v.name}_s{seed}.json"
             strip = ["--strip", str(out.with_suffix(".png"))]
             if (evaluation := _evaluate(runner, run, work, f"clips_{v.test_signal}", "clips_logged", seed, out,
@@ -280,20 +283,20 @@ def paired_difference(a: dict, b: dict, key: str, draws: int = 2000) -> dict:
                   "episodes_ci": tuple(float(q) for q in np.quantile(episode_means, (0.025, 0.975)))}
 
 
+def _beats_baselines(who: str, variant: str) -> tuple:
+    """The claims that ``variant``'s model beats each model-free baseline on moving-object pixels."""
+    return tuple((f"{who} beats the {b} baseline on moving-object pixels", (variant, "model"), (variant, b),
+                  "psnr_moving", 0.0) for b in BASELINES)
+
+
 # (statement, (variant, method), (variant, method), metric, margin the claim needs in that metric)
 CLAIMS = (
     ("mesh + depth beats the state (AdaLN) baseline by >= 2 dB PSNR", ("mesh_depth", "model"),
      ("state", "model"), "psnr", 2.0),
-    ("mesh + depth beats the static baseline on moving-object pixels", ("mesh_depth", "model"),
-     ("mesh_depth", "static"), "psnr_moving", 0.0),
-    ("mesh + depth beats the composite baseline on moving-object pixels", ("mesh_depth", "model"),
-     ("mesh_depth", "composite"), "psnr_moving", 0.0),
+    *_beats_baselines("mesh + depth", "mesh_depth"),
     ("the default model beats the state (AdaLN) baseline by >= 2 dB PSNR", ("default", "model"),
      ("state", "model"), "psnr", 2.0),
-    ("the default model beats the static baseline on moving-object pixels", ("default", "model"),
-     ("default", "static"), "psnr_moving", 0.0),
-    ("the default model beats the composite baseline on moving-object pixels", ("default", "model"),
-     ("default", "composite"), "psnr_moving", 0.0),
+    *_beats_baselines("the default model", "default"),
     ("training longer helps (default model vs mesh + depth, moving-object PSNR)", ("default", "model"),
      ("mesh_depth", "model"), "psnr_moving", 0.0),
     ("nominal mesh beats raw-action mesh (PSNR)", ("mesh_nominal", "model"), ("mesh_raw", "model"), "psnr", 0.0),
@@ -305,10 +308,7 @@ CLAIMS = (
      "psnr", 0.0),
     ("weighting moving-object pixels helps there (weighted vs plain mesh + depth, moving-object PSNR)",
      ("mesh_depth_moving", "model"), ("mesh_depth", "model"), "psnr_moving", 0.0),
-    ("weighted mesh + depth beats the static baseline on moving-object pixels", ("mesh_depth_moving", "model"),
-     ("mesh_depth_moving", "static"), "psnr_moving", 0.0),
-    ("weighted mesh + depth beats the composite baseline on moving-object pixels", ("mesh_depth_moving", "model"),
-     ("mesh_depth_moving", "composite"), "psnr_moving", 0.0),
+    *_beats_baselines("weighted mesh + depth", "mesh_depth_moving"),
     ("weighting moving-object pixels keeps PSNR (weighted vs plain mesh + depth, PSNR)",
      ("mesh_depth_moving", "model"), ("mesh_depth", "model"), "psnr", 0.0),
 )
@@ -362,15 +362,15 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
              f"> {first['moving_threshold']} levels, outside the logged-state robot render dilated by "
              f"{first['robot_dilate_px']} px; PSNR capped at {first['psnr_cap_db']} dB. {first['lpips']}.")
     lines = ["# Simulated benchmark: world-model variants and model-free baselines", "", machine, "", setup, ""]
-    for title, names in TABLES:
+    for title, names, note in TABLES:
         lines += [f"## {title}", "", header]
         for name in names:
             v = next(v for v in VARIANTS if v.name == name)
             lines.append(metric_row(v.title(scale.steps), [r["methods"]["model"] for r in results[name].values()],
                                     metrics))
         lines.append("")
-        if "mesh_depth_moving" in names:
-            lines += [MOVING_NOTE, ""]
+        if note:
+            lines += [note, ""]
     if not results["default"] and (DEFAULT_MODEL / "MODEL_CARD.md").is_file():  # the last table is the default's
         lines += ["The shipped `checkpoints/default` is not from this run (its `default` variant has not finished); "
                   "its `MODEL_CARD.md` says what it was trained on and how it scored.", ""]
@@ -385,7 +385,7 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
     lines += extra_heldout_section(run.get("test_results", {}), seeds[0], scale, header, metrics)
     lines += ["## Model-free baselines (on each test signal's held-out clips)", "", header]
     for signal, name in (("nominal", "mesh_depth"), ("raw", "mesh_raw"), ("logged", "logged_logged")):
-        for method in ("static", "composite"):
+        for method in BASELINES:
             evals = [r["methods"][method] for r in results[name].values()]
             if evals:
                 lines.append(metric_row(f"{method} ({signal} clips)", evals, metrics))
@@ -398,7 +398,7 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
         png = Path(results[v.name][seeds[0]]["strip"]["png"])
         (out / f"strip_{v.name}.png").write_bytes(png.read_bytes())
         lines.append(f"**{v.title(scale.steps)}**  \n![{v.name}](results/strip_{v.name}.png)\n")
-    lines += reproduced_section(run.get("reproduced", {}))
+    lines += reproduced_section(run["reproduced"])
     lines += ["## Training wall time", "", "Runs may have shared the CPU with each other (`--only` in several "
               "processes), so these say what a run cost here, not how the variants compare in speed.", ""]
     lines += [f"- {k}: {_wall(s)}" for k, s in run["train_s"].items()]
@@ -424,23 +424,23 @@ def reproduced_section(reproduced: dict) -> list[str]:
 
 def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: str, metrics: list[str]) -> list[str]:
     """The report's section on the extra held-out episodes: means and the moving-object claims there."""
-    lines = [f"## Moving-object pixels on {scale.test_episodes} more held-out episodes", "",
-             ("The held-out split above has few clips with motion, so the moving-object claims are tested again on "
-              f"a second set: {scale.test_episodes} new episodes (`h2r simdata --seed {TEST_SEED}`), all held out, "
-              "scored the same way. This set was added after the table above left those claims unresolved, and "
-              "before its own results were known."), ""]
     done = [v for v in VARIANTS if v.name in TEST_VARIANTS and seed in test_results.get(v.name, {})]
+    intro = ("The held-out split above has few clips with motion, so the moving-object claims are tested again on "
+             f"a second set: {scale.test_episodes} new episodes (`h2r simdata --seed {TEST_SEED}`), all held out, "
+             "scored the same way. This set was added after the table above left those claims unresolved, and "
+             "before its own results were known.")
+    if any(v.moving_weight != 1 for v in done):
+        intro += " The loss-weighted variant came after those results (its note above)."
+    lines = [f"## Moving-object pixels on {scale.test_episodes} more held-out episodes", "", intro, ""]
     if not done:
         return lines + ["Not run yet.", ""]
     first = test_results[done[0].name][seed]
-    if any(v.moving_weight != 1 for v in done):
-        lines[-2] += " The loss-weighted variant came after those results (its note above)."
     lines += [(f"{first['clips']} clips, {first['clips_with_motion']} with moving-object pixels "
                f"({_moving_share(first):.3f}% of "
                "all pixels)."), "", header]
     lines += [metric_row(v.title(scale.steps), [r["methods"]["model"] for r in test_results[v.name].values()], metrics)
               for v in done]
-    lines += [metric_row(f"{method} baseline", [first["methods"][method]], metrics) for method in ("static", "composite")]
+    lines += [metric_row(f"{method} baseline", [first["methods"][method]], metrics) for method in BASELINES]
     claims = tuple(c for c in CLAIMS if c[3] == "psnr_moving" and {c[1][0], c[2][0]} <= set(TEST_VARIANTS))
     return lines + ["", *claim_lines(test_results, seed, claims), ""]
 
@@ -468,7 +468,7 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
     source = work / "runs" / name / "checkpoint"
     meta = _checkpoint_meta(source.parent)
     evaluation = run["results"]["default"][seed]
-    means = {m: evaluation["methods"][m]["mean"] for m in ("model", "static", "composite")}
+    means = {m: evaluation["methods"][m]["mean"] for m in ("model", *BASELINES)}
     rows = [f"| {m} | " + " | ".join(_num(means[m].get(k)) for k in ("psnr", "ssim", "psnr_moving")) + " |"
             for m in means]
     commands = [c for c in runner.commands if any(k in c for k in ("h2r simdata", "--signal nominal", f"runs/{name}"))]
@@ -476,7 +476,7 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
     extra_line = [] if extra is None else [
         f"On {scale.test_episodes} more held-out episodes (simdata seed {TEST_SEED}; {extra['clips']} clips, "
         f"{extra['clips_with_motion']} with motion), moving-object PSNR dB: "
-        + ", ".join(f"{m} {_num(extra['methods'][m]['mean'].get('psnr_moving'))}" for m in ("model", "static", "composite"))
+        + ", ".join(f"{m} {_num(extra['methods'][m]['mean'].get('psnr_moving'))}" for m in ("model", *BASELINES))
         + ".", ""]
     params = sum(t.numel() for t in read_weights(source / "model.safetensors").values())
     card = "\n".join([
