@@ -20,10 +20,15 @@ Variants (paper Table 1, Table 2 and the oracle-state diagnostic; same steps, ba
     logged_nominal  logged  -> nominal, the logged-state model tested on nominal renders
     default         nominal -> nominal, mesh_depth trained DEFAULT_STEPS_FACTOR times longer: the model
                     `h2r convert` ships with (`--ship-default`)
+    default_mean    the default model's run sampled with one Euler step (`h2r eval --steps 1`): its estimate
+                    of the conditional mean video, the prediction that minimises expected squared error
     mesh_depth_moving  nominal -> nominal, mesh_depth with moving-object pixels weighted MOVING_WEIGHT times
                     in the loss (`h2r train --moving-weight`): a method change, not in the paper
+    mesh_depth_moving_mean  that run's one-step mean
 
-The model-free baselines (static frame, composite) come with every evaluation, on its test clips. The
+The model-free baselines (static frame, composite) come with every evaluation, on its test clips. A
+control for the moving-object metric, the static frame under Gaussian blurs of BLUR_PX, is scored on both
+held-out sets (in process, `worldmodel.evaluate.evaluate(blur_px=...)`). The
 moving-object mask of every evaluation excludes the robot rendered from the logged states (where the
 robot really is), so all variants are scored on the same pixels.
 `--only` trains and evaluates a subset and writes no report, so several processes can share the
@@ -55,7 +60,7 @@ import torch
 from h2r.prepare import SUMMARY_FILE, episode_of
 from h2r.sim.dataset import INDEX_FILE
 from worldmodel.checkpoint import read_weights
-from worldmodel.evaluate import BASELINES
+from worldmodel.evaluate import BASELINES, evaluate
 
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / "benchmarks" / "results" / "experiment.json"
@@ -64,7 +69,10 @@ SIGNALS = ("nominal", "raw", "logged")
 DEFAULT_STEPS_FACTOR = 3
 MOVING_WEIGHT = 100.0  # loss weight of moving-object pixels in the `mesh_depth_moving` variant (not tuned)
 TEST_SEED = 2  # simdata seed of the extra held-out episodes (the training episodes use seed 1)
-TEST_VARIANTS = ("mesh_depth", "default", "mesh_depth_moving")  # evaluated on the extra held-out episodes too
+TEST_VARIANTS = ("mesh_depth", "default", "default_mean", "mesh_depth_moving", "mesh_depth_moving_mean")  # evaluated on the extra held-out episodes too
+BLUR_PX = (0.5, 1.0, 2.0)  # standard deviations of the blurred-static controls
+BLUR_CLAIM_PX = 1.0  # the control the models are tested against
+CHECKED = ("default", "default_mean", "mesh_depth_moving", "mesh_depth_moving_mean")  # models set against the controls
 METRICS = (("psnr", "PSNR dB"), ("ssim", "SSIM"), ("psnr_moving", "moving-object PSNR dB"), ("lpips", "LPIPS"))
 
 
@@ -77,6 +85,7 @@ class Variant:
     label: str
     steps_factor: int = 1  # training steps, as a multiple of the shared budget
     moving_weight: float = 1.0  # `h2r train --moving-weight`
+    sample_steps: int | None = None  # `h2r eval --steps`; None: the model's default
 
     def run_name(self, seed: int, steps: int) -> str:
         suffix = f"_{steps * self.steps_factor}steps" if self.steps_factor > 1 else ""
@@ -84,7 +93,11 @@ class Variant:
         return f"{self.train_signal}_{self.layout}_s{seed}{suffix}"
 
     def title(self, steps: int) -> str:
-        return f"{self.label}, {steps * self.steps_factor} steps" if self.steps_factor > 1 else self.label
+        title = f"{self.label}, {steps * self.steps_factor} steps" if self.steps_factor > 1 else self.label
+        return title + (f", {self.sample_steps}-step sampling" if self.sample_steps else "")
+
+    def eval_options(self) -> list[str]:
+        return ["--steps", str(self.sample_steps)] if self.sample_steps else []
 
 
 VARIANTS = (
@@ -96,21 +109,33 @@ VARIANTS = (
     Variant("logged_nominal", "logged", "mesh_depth", "nominal", "train logged / test nominal"),
     Variant("default", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal (default model)",
             steps_factor=DEFAULT_STEPS_FACTOR),
+    Variant("default_mean", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal (default model)",
+            steps_factor=DEFAULT_STEPS_FACTOR, sample_steps=1),
     Variant("mesh_depth_moving", "nominal", "mesh_depth", "nominal",
             f"mesh + depth, nominal, moving-object pixels x{MOVING_WEIGHT:g} in the loss", moving_weight=MOVING_WEIGHT),
+    Variant("mesh_depth_moving_mean", "nominal", "mesh_depth", "nominal",
+            f"mesh + depth, nominal, moving-object pixels x{MOVING_WEIGHT:g} in the loss", moving_weight=MOVING_WEIGHT,
+            sample_steps=1),
 )
+BY_NAME = {v.name: v for v in VARIANTS}
 MOVING_NOTE = (f"`mesh_depth_moving` is the `mesh_depth` command with `--moving-weight {MOVING_WEIGHT:g}`: the flow loss "
                "weighs the target's moving-object pixels (the metric's mask, taken with each clip's own robot render) "
                f"{MOVING_WEIGHT:g} times. In the full benchmark's training clips they are 0.05% of the pixels, so this makes "
                "them about 5% of the loss. The variant was added after both held-out sets left the moving-object claims unresolved; "
                "its one weight was set before its training and not tuned.")
+MEAN_NOTE = ("`default_mean` is the default model sampled with one Euler step from pure noise (`h2r eval --steps 1`). "
+             "That step returns the network's clean-video prediction at noise level 1, where the noise says nothing "
+             "about the video: its estimate of the mean of the videos the conditions allow, the prediction with the "
+             "least expected squared error, blurred wherever the model is unsure. This evaluation was added after the "
+             "sampled default model left the moving-object claims unresolved on both held-out sets.")
 TABLES = (  # (title, variants, note under the table)
     ("Conditioning interface (paper Table 1)", ("state", "mesh_depth"), ""),
     ("Robot signal and depth (paper Table 2)", ("mesh_raw", "mesh_nominal", "mesh_depth"), ""),
     ("Oracle-state diagnostic (paper appendix)", ("mesh_depth", "logged_logged", "logged_nominal"), ""),
-    ("The default model: a longer run of the mesh + depth command", ("mesh_depth", "default"), ""),
+    ("The default model: a longer run of the mesh + depth command", ("mesh_depth", "default", "default_mean"),
+     MEAN_NOTE),
     ("Moving-object pixels weighted in the loss (a method change, not in the paper)",
-     ("mesh_depth", "mesh_depth_moving"), MOVING_NOTE),
+     ("mesh_depth", "mesh_depth_moving", "mesh_depth_moving_mean"), MOVING_NOTE),
 )
 
 
@@ -205,15 +230,19 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
                 if trained and _trained(again, steps):
                     reproduced[run.name] = _compare_weights(run, again)
             out = work / "eval" / f"{v.name}_s{seed}.json"
-            strip = ["--strip", str(out.with_suffix(".png"))]
+            options = ["--strip", str(out.with_suffix(".png")), *v.eval_options()]
             if (evaluation := _evaluate(runner, run, work, f"clips_{v.test_signal}", "clips_logged", seed, out,
-                                        strip)) is not None:
+                                        options)) is not None:
                 results[v.name][seed] = evaluation
             if v.name in TEST_VARIANTS and (evaluation := _evaluate(
                     runner, run, work, "test_clips_nominal", "test_clips_logged", seed,
-                    work / "eval_test" / f"{v.name}_s{seed}.json")) is not None:
+                    work / "eval_test" / f"{v.name}_s{seed}.json", v.eval_options())) is not None:
                 test_results.setdefault(v.name, {})[seed] = evaluation
-    return {"results": results, "test_results": test_results, "train_s": train_s, "reproduced": reproduced}
+    controls = {} if only else {prefix: evaluate(work / f"{prefix}clips_nominal", "heldout",
+                                                  mask_dir=work / f"{prefix}clips_logged", blur_px=BLUR_PX)
+                                for prefix in ("", "test_")}
+    return {"results": results, "test_results": test_results, "train_s": train_s, "reproduced": reproduced,
+            "controls": controls}
 
 
 def _train(runner: Runner, v: Variant, work: Path, config: str, seed: int, steps: int, run: Path) -> None:
@@ -297,6 +326,7 @@ CLAIMS = (
     ("the default model beats the state (AdaLN) baseline by >= 2 dB PSNR", ("default", "model"),
      ("state", "model"), "psnr", 2.0),
     *_beats_baselines("the default model", "default"),
+    *_beats_baselines("the default model's one-step mean", "default_mean"),
     ("training longer helps (default model vs mesh + depth, moving-object PSNR)", ("default", "model"),
      ("mesh_depth", "model"), "psnr_moving", 0.0),
     ("nominal mesh beats raw-action mesh (PSNR)", ("mesh_nominal", "model"), ("mesh_raw", "model"), "psnr", 0.0),
@@ -309,6 +339,7 @@ CLAIMS = (
     ("weighting moving-object pixels helps there (weighted vs plain mesh + depth, moving-object PSNR)",
      ("mesh_depth_moving", "model"), ("mesh_depth", "model"), "psnr_moving", 0.0),
     *_beats_baselines("weighted mesh + depth", "mesh_depth_moving"),
+    *_beats_baselines("weighted mesh + depth's one-step mean", "mesh_depth_moving_mean"),
     ("weighting moving-object pixels keeps PSNR (weighted vs plain mesh + depth, PSNR)",
      ("mesh_depth_moving", "model"), ("mesh_depth", "model"), "psnr", 0.0),
 )
@@ -365,7 +396,7 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
     for title, names, note in TABLES:
         lines += [f"## {title}", "", header]
         for name in names:
-            v = next(v for v in VARIANTS if v.name == name)
+            v = BY_NAME[name]
             lines.append(metric_row(v.title(scale.steps), [r["methods"]["model"] for r in results[name].values()],
                                     metrics))
         lines.append("")
@@ -383,6 +414,7 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
                "include the spread between training seeds."),
               "", *claim_lines(results, seeds[0]), ""]
     lines += extra_heldout_section(run.get("test_results", {}), seeds[0], scale, header, metrics)
+    lines += metric_check_section(run, seeds[0], scale)
     lines += ["## Model-free baselines (on each test signal's held-out clips)", "", header]
     for signal, name in (("nominal", "mesh_depth"), ("raw", "mesh_raw"), ("logged", "logged_logged")):
         for method in BASELINES:
@@ -429,8 +461,9 @@ def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: s
              f"a second set: {scale.test_episodes} new episodes (`h2r simdata --seed {TEST_SEED}`), all held out, "
              "scored the same way. This set was added after the table above left those claims unresolved, and "
              "before its own results were known.")
-    if any(v.moving_weight != 1 for v in done):
-        intro += " The loss-weighted variant came after those results (its note above)."
+    later = [f"`{v.name}`" for v in done if v.moving_weight != 1 or v.sample_steps]  # added after seeing this set
+    if later:
+        intro += f" {' and '.join(later)} came after those results (notes above)."
     lines = [f"## Moving-object pixels on {scale.test_episodes} more held-out episodes", "", intro, ""]
     if not done:
         return lines + ["Not run yet.", ""]
@@ -443,6 +476,49 @@ def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: s
     lines += [metric_row(f"{method} baseline", [first["methods"][method]], metrics) for method in BASELINES]
     claims = tuple(c for c in CLAIMS if c[3] == "psnr_moving" and {c[1][0], c[2][0]} <= set(TEST_VARIANTS))
     return lines + ["", *claim_lines(test_results, seed, claims), ""]
+
+
+def metric_check_section(run: dict, seed: int, scale: Scale) -> list[str]:
+    """The report's section on the blurred-static controls: how far blur alone moves the moving-object PSNR
+    above the static frame's, beside the CHECKED models' samples and one-step means, on both held-out sets."""
+    sets = (("original split", run["results"], run["controls"][""]),
+            (f"{scale.test_episodes} more episodes", run["test_results"], run["controls"]["test_"]))
+    blurs = [f"static blurred {sigma:g} px" for sigma in BLUR_PX]
+    rows = [*((b, ("control", b)) for b in blurs), ("composite baseline", ("control", "composite")),
+            *((BY_NAME[n].title(scale.steps), (n, "model")) for n in CHECKED)]
+    lines = ["## What the moving-object metric rewards", "",
+             ("On moving-object pixels the static frame is wrong by construction (they are where the target differs "
+              "from it), so any prediction that hedges between an object's old place and its surroundings can beat it "
+              "there without modelling the scene. The controls below are the static frame under Gaussian blurs (no "
+              "model, no robot); a model that has learned scene response should beat them too. They were added after "
+              "the default model's one-step mean was scored, together with the weighted model's one-step mean, which "
+              "was scored after them. Each entry is the paired PSNR difference to the static frame, dB, on "
+              "moving-object pixels and on all pixels (what the hedge costs elsewhere), with its 95% interval over "
+              "episodes."), "",
+             "| prediction | " + " | ".join(f"{name}: {pixels}" for name, _, _ in sets
+                                           for pixels in ("moving-object pixels", "all pixels")) + " |",
+             "|---" * (2 * len(sets) + 1) + "|"]
+    for label, (variant, method) in rows:
+        cells = []
+        for _, results, control in sets:
+            evals = {"control": control} | {n: r[seed] for n, r in results.items() if seed in r}
+            for key in ("psnr_moving", "psnr"):
+                if variant not in evals:
+                    cells.append("not run yet")
+                    continue
+                d = paired_difference(evals[variant]["methods"][method]["clips"],
+                                      control["methods"]["static"]["clips"], key)
+                cells.append(f"{d['mean']:+.2f} ({d['episodes_ci'][0]:+.2f} to {d['episodes_ci'][1]:+.2f})"
+                             if d["clips"] else "no clip has motion")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    bar = f"static blurred {BLUR_CLAIM_PX:g} px"
+    claims = ((f"blurring the static frame by {BLUR_CLAIM_PX:g} px beats it on moving-object pixels", ("control", bar),
+               ("control", "static"), "psnr_moving", 0.0),
+              *((f"{BY_NAME[n].title(scale.steps)} beats the static frame blurred by {BLUR_CLAIM_PX:g} px on "
+                 "moving-object pixels", (n, "model"), ("control", bar), "psnr_moving", 0.0) for n in CHECKED))
+    for name, results, control in sets:
+        lines += ["", f"Claims on the {name}:", "", *claim_lines(results | {"control": {seed: control}}, seed, claims)]
+    return lines + [""]
 
 
 def _moving_share(evaluation: dict) -> float:
@@ -463,7 +539,7 @@ def _wall(seconds: float | None, unit: str = "s") -> str:
 def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale, target: Path = DEFAULT_MODEL
                  ) -> Path:
     """Copy the `default` variant's checkpoint of ``seed`` to ``target`` (checkpoints/default) with a model card."""
-    variant = next(v for v in VARIANTS if v.name == "default")
+    variant = BY_NAME["default"]
     name = variant.run_name(seed, scale.steps)
     source = work / "runs" / name / "checkpoint"
     meta = _checkpoint_meta(source.parent)

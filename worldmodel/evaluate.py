@@ -7,6 +7,10 @@ Methods, each scored against the clip's target ``video`` with ``worldmodel.metri
 * ``static``: the static context (``static_rgb``) as is: a scene that never changes;
 * ``composite``: the rendered robot pasted over the static context wherever ``robot_rgb`` is not black.
 
+``blurred`` makes a control for the moving-object metric: the static context under a Gaussian blur. On
+those pixels the static frame is wrong by construction, and blurring it hedges between an object's old
+place and its neighbourhood, so a method that only blurs can beat the static frame there.
+
 The moving-object mask excludes the rendered robot of every frame; when the static context is one
 repeated frame (a fixed camera's first frame, which shows the robot) it also excludes the robot of
 frame 0, whose pixels change as the robot leaves them. The robot it excludes is the clip's own
@@ -23,6 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 from torch import nn
 
@@ -49,6 +54,11 @@ def composite(static_rgb: np.ndarray, robot_rgb: np.ndarray) -> np.ndarray:
     return np.where(np.asarray(robot_rgb).any(axis=-1, keepdims=True), robot_rgb, static_rgb)
 
 
+def blurred(video: np.ndarray, sigma_px: float) -> np.ndarray:
+    """(T, H, W, 3) uint8: each frame under a Gaussian blur of standard deviation ``sigma_px`` (edges reflected)."""
+    return np.stack([cv2.GaussianBlur(np.ascontiguousarray(frame), (0, 0), sigma_px) for frame in video])
+
+
 def baselines(clip: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The model-free predictions for one clip, by name."""
     return {"static": clip["static_rgb"], "composite": composite(clip["static_rgb"], clip["robot_rgb"])}
@@ -65,8 +75,11 @@ def clip_metrics(pred: np.ndarray, target: np.ndarray, moving: np.ndarray,
 
 def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Module | None = None,
              steps: int | None = None, seed: int = 0, lpips: tuple[LpipsFn | None, str] = (None, "LPIPS off"),
-             on_clip: OnClip | None = None, mask_dir: str | os.PathLike | None = None) -> dict[str, Any]:
+             on_clip: OnClip | None = None, mask_dir: str | os.PathLike | None = None,
+             blur_px: tuple[float, ...] = ()) -> dict[str, Any]:
     """Per-clip and mean metrics of the model (when given) and the baselines on ``split``'s clips.
+
+    ``blur_px`` adds a ``blurred`` static context per standard deviation, named ``static blurred {s:g} px``.
 
     ``on_clip(name, videos, moving)`` receives the target (``"target"``) and every method's video of each clip,
     and its moving-object mask;
@@ -79,11 +92,13 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
         data = ClipDataset(clips_dir, split, model.layout)
         frames = _check_size(model, data.shape)
     lpips_fn, lpips_note = lpips
-    per_clip: dict[str, dict[str, dict[str, float]]] = {m: {} for m in (("model",) if model else ()) + BASELINES}
+    controls = {f"static blurred {sigma:g} px": sigma for sigma in blur_px}
+    per_clip: dict[str, dict[str, dict[str, float]]] = {
+        m: {} for m in (("model",) if model else ()) + BASELINES + tuple(controls)}
     motion = {}
     for path in paths:
         clip = {k: v[:frames] if np.ndim(v) >= 1 else v for k, v in load_clip(path).items()}
-        videos = baselines(clip)
+        videos = baselines(clip) | {name: blurred(clip["static_rgb"], sigma) for name, sigma in controls.items()}
         if model is not None:
             conditions = {name: clip[name] for name in model.layout.required}
             videos = {"model": generate(model, conditions, clip["state"] if model.layout.uses_state else None,

@@ -70,11 +70,18 @@ def gaussian_window(size: int = SSIM_WINDOW, sigma: float = SSIM_SIGMA) -> torch
 
 
 def _blur(x: torch.Tensor, window: torch.Tensor) -> torch.Tensor:
-    """Separable 'valid' Gaussian filter of (N, C, H, W)."""
-    channels = x.shape[1]
+    """Separable 'valid' Gaussian filter of (N, C, H, W), as two products with banded matrices (on CPU far
+    faster in float64 than a grouped convolution)."""
     k = window.to(x)
-    x = F.conv2d(x, k.view(1, 1, -1, 1).repeat(channels, 1, 1, 1), groups=channels)
-    return F.conv2d(x, k.view(1, 1, 1, -1).repeat(channels, 1, 1, 1), groups=channels)
+    return _band(k, x.shape[-2]) @ x @ _band(k, x.shape[-1]).T
+
+
+def _band(window: torch.Tensor, n: int) -> torch.Tensor:
+    """(n - len(window) + 1, n): row i holds ``window`` at columns i .. i + len(window) - 1."""
+    rows = torch.arange(n - len(window) + 1)[:, None]
+    band = torch.zeros(len(rows), n, dtype=window.dtype, device=window.device)
+    band[rows, rows + torch.arange(len(window))] = window
+    return band
 
 
 def ssim_frames(pred: np.ndarray, target: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ from worldmodel.checkpoint import build_model, save_checkpoint
 from worldmodel.config import TinyModelConfig, TrainConfig
 from worldmodel.data import save_clip
 from worldmodel.errors import WorldModelError
-from worldmodel.evaluate import baselines, evaluate, frame_strip
+from worldmodel.evaluate import baselines, blurred, evaluate, frame_strip
 from worldmodel.metrics import PSNR_CAP_DB, clip_moving_mask, psnr
 
 FRAMES, H, W = 6, 16, 32
@@ -55,6 +55,30 @@ def test_evaluate_baselines_only(tmp_path):
     assert comp["clips"]["clip_002"]["psnr_moving"] is None and result["clips_with_motion"] == 1
     assert comp["mean"]["psnr_moving"] == comp["clips"]["clip_001"]["psnr_moving"]
     assert comp["mean"]["psnr"] == pytest.approx(np.mean([c["psnr"] for c in comp["clips"].values()]))
+
+
+def test_blurred_matches_the_analytic_gaussian_and_keeps_flat_frames():
+    sigma = 1.5
+    video = np.zeros((2, 21, 21, 3), np.uint8)
+    video[0, 10, 10] = 255  # an impulse
+    video[1] = 77  # a flat frame
+    out = blurred(video, sigma)
+    assert out.shape == video.shape and out.dtype == np.uint8
+    y, x = np.mgrid[:21, :21] - 10
+    analytic = 255 * np.exp(-(x ** 2 + y ** 2) / (2 * sigma ** 2)) / (2 * np.pi * sigma ** 2)
+    assert np.abs(out[0, ..., 0].astype(float) - analytic).max() <= 1.0
+    np.testing.assert_array_equal(out[1], video[1])
+
+
+def test_evaluate_adds_blurred_static_controls_without_changing_the_baselines(tmp_path):
+    write_clips(tmp_path, FRAMES, H, W, rows=[2, 2, 2], speeds=[2.0, 3.0, 0.0], heldout=2)
+    plain = evaluate(tmp_path, "heldout")
+    result = evaluate(tmp_path, "heldout", blur_px=(0.5, 2.0))
+    assert set(result["methods"]) == {"static", "composite", "static blurred 0.5 px", "static blurred 2 px"}
+    assert all(result["methods"][m] == plain["methods"][m] for m in ("static", "composite"))
+    clip = push_clip(FRAMES, H, W, row=2, speed=3.0)  # clip_001's recipe
+    scores = result["methods"]["static blurred 2 px"]["clips"]["clip_001"]
+    assert scores["psnr"] == pytest.approx(psnr(blurred(clip["static_rgb"], 2.0), clip["video"]))
 
 
 def test_frame_strip_rows_and_columns():

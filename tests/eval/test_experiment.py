@@ -20,22 +20,28 @@ def test_quick_experiment_writes_the_report(tmp_path):
                    check=True, cwd=REPO)
     text = (out / "results.md").read_text()
     for heading in ("paper Table 1", "paper Table 2", "Oracle-state", "Model-free baselines", "## Commands",
-                    "## Moving-object pixels on 1 more held-out episodes", "a method change, not in the paper"):
+                    "## Moving-object pixels on 1 more held-out episodes", "a method change, not in the paper",
+                    "## What the moving-object metric rewards", "Claims on the 1 more episodes:"):
         assert heading in text
     for label in ("state (AdaLN)", "mesh, raw actions", "train logged / test nominal", "composite (raw clips)",
-                  "(default model), 30 steps", "moving-object pixels x100 in the loss", "--moving-weight 100 "):
+                  "(default model), 30 steps", "moving-object pixels x100 in the loss", "--moving-weight 100 ",
+                  "(default model), 30 steps, 1-step sampling |", "| static blurred 0.5 px |", "--steps 1 "):
         assert label in text
     assert "h2r prepare" in text and "--signal logged" in text and "Machine:" in text
     strips = sorted(p.name for p in (out / "results").glob("strip_*.png"))
-    assert len(strips) == 8
+    assert len(strips) == 10
     data = json.loads((out / "results" / "experiment.json").read_text())
     runs = {r for r in data["train_s"]}
     assert len(runs) == 7  # logged mesh_depth trained once, tested on logged and nominal clips
     psnr = data["results"]["default"]["0"]["methods"]["model"]["mean"]["psnr"]
     assert 0 < psnr < 100
-    assert sorted(data["test_results"]) == ["default", "mesh_depth", "mesh_depth_moving"]  # the extra held-out episodes, all held out
+    assert sorted(data["test_results"]) == ["default", "default_mean", "mesh_depth", "mesh_depth_moving",
+                                            "mesh_depth_moving_mean"]  # the extra held-out episodes, all held out
+    assert data["test_results"]["default_mean"]["0"]["steps"] == 1 and data["results"]["default"]["0"]["steps"] is None
     extra = data["test_results"]["default"]["0"]
     assert extra["data"].endswith("test_clips_nominal") and extra["clips"] > 0
+    blur = data["controls"]["test_"]["methods"]["static blurred 1 px"]["clips"]
+    assert set(blur) == set(extra["methods"]["static"]["clips"])  # the controls score the same clips
     assert "--heldout 1\n" in text and "--seed 2 " in text
     assert data["reproduced"]["nominal_mesh_depth_s0"]["identical"]  # retrained from scratch, same weights
     assert "## Reproducibility" in text and "`nominal_mesh_depth_s0`: weights bit-identical" in text
