@@ -514,8 +514,8 @@ def metric_check_section(run: dict, seed: int, scale: Scale) -> list[str]:
     bar = f"static blurred {BLUR_CLAIM_PX:g} px"
     claims = ((f"blurring the static frame by {BLUR_CLAIM_PX:g} px beats it on moving-object pixels", ("control", bar),
                ("control", "static"), "psnr_moving", 0.0),
-              *((f"{BY_NAME[n].title(scale.steps)} beats the static frame blurred by {BLUR_CLAIM_PX:g} px on "
-                 "moving-object pixels", (n, "model"), ("control", bar), "psnr_moving", 0.0) for n in CHECKED))
+              *((f"{BY_NAME[n].title(scale.steps)} beats the {bar} frame on moving-object pixels", (n, "model"),
+                 ("control", bar), "psnr_moving", 0.0) for n in CHECKED))
     for name, results, control in sets:
         lines += ["", f"Claims on the {name}:", "", *claim_lines(results | {"control": {seed: control}}, seed, claims)]
     return lines + [""]
