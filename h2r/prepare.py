@@ -21,7 +21,7 @@ import numpy as np
 from h2r.conditioning import model_conditions
 from h2r.errors import H2RError
 from h2r.images import resize_frames
-from h2r.io import save_json
+from h2r.io import atomic_dir, save_json
 from h2r.sim.context import StaticScene
 from h2r.sim.dataset import load_episode
 from h2r.sim.nominal import SIGNALS, nominal_trajectory, raw_trajectory
@@ -129,30 +129,30 @@ def _static_context(ep: dict[str, np.ndarray], scene: StaticScene | None, cam: s
 
 def prepare_clips(episodes_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: PrepareConfig,
                   robot_loader: Callable[[str], Any],
-                  on_episode: Callable[[str], None] | None = None) -> dict[str, Any]:
+                  on_episode: Callable[[str], None] | None = None, overwrite: bool = False) -> dict[str, Any]:
     """Write one clip ``.npz`` per (episode, camera, window) and ``summary.json``; returns the summary.
 
-    Episodes shorter than ``cfg.frames`` are skipped and listed; each clip is written atomically.
+    Episodes shorter than ``cfg.frames`` are skipped and listed. The folder appears only when complete (a
+    non-empty ``out_dir`` is an error unless ``overwrite``, which replaces it).
     """
     paths = sorted(Path(episodes_dir).glob("*.npz"))
     if not paths:
         raise H2RError(f"{episodes_dir}: no episode .npz files; make some with `h2r simdata`")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     written, skipped = [], []
-    for path in paths:
-        ep = load_episode(path)
-        if len(ep["actions"]) < cfg.frames:
-            skipped.append({"episode": path.stem, "frames": len(ep["actions"]),
-                            "reason": f"shorter than --frames {cfg.frames}"})
-        else:
-            for clip in episode_clips(robot_loader(str(ep["robot"])), ep, path.stem, cfg):
-                name = clip.pop("name")
-                save_clip(out / f"{name}.npz", **clip)
-                written.append({"clip": name, "episode": path.stem, "split": clip["split"]})
-        if on_episode:
-            on_episode(path.stem)
-    summary = {"signal": cfg.signal, "frames": cfg.frames, "size": [cfg.height, cfg.width],
-               "clips": written, "skipped": skipped}
-    save_json(out / SUMMARY_FILE, summary)
+    with atomic_dir(out_dir, overwrite) as out:
+        for path in paths:
+            ep = load_episode(path)
+            if len(ep["actions"]) < cfg.frames:
+                skipped.append({"episode": path.stem, "frames": len(ep["actions"]),
+                                "reason": f"shorter than --frames {cfg.frames}"})
+            else:
+                for clip in episode_clips(robot_loader(str(ep["robot"])), ep, path.stem, cfg):
+                    name = clip.pop("name")
+                    save_clip(out / f"{name}.npz", **clip)
+                    written.append({"clip": name, "episode": path.stem, "split": clip["split"]})
+            if on_episode:
+                on_episode(path.stem)
+        summary = {"signal": cfg.signal, "frames": cfg.frames, "size": [cfg.height, cfg.width],
+                   "clips": written, "skipped": skipped}
+        save_json(out / SUMMARY_FILE, summary)
     return summary

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from h2r.cli._common import progress_bar
 
@@ -29,22 +28,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--video-key", default="observation.images.main", help="camera video feature")
     p.add_argument("--columns", type=_columns, default=None, metavar="START:STOP", help="action/state columns to keep")
     p.add_argument("--fps", type=float, default=None, help="expected fps (error if the dataset differs)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output folder")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from h2r.datasets.lerobot import LeRobotDataset, LeRobotKeys, episode_arrays
-    from h2r.io import save_npz
+    from h2r.io import atomic_dir, save_npz
     from h2r.robots import load_robot
 
     robot = load_robot(args.robot)
     keys = LeRobotKeys(action=args.action_key, state=args.state_key, video=args.video_key, columns=args.columns)
     dataset = LeRobotDataset(args.root, keys, args.calibration, fps=args.fps)
-    out = Path(args.output)
     indices = dataset.episode_indices()
-    with progress_bar(len(indices), "import-lerobot", unit="episode") as bar:
+    with progress_bar(len(indices), "import-lerobot", unit="episode") as bar, \
+            atomic_dir(args.output, args.overwrite) as out:
         for index in indices:
             save_npz(out / f"episode_{index:06d}.npz", episode_arrays(dataset.load_episode(index), robot))
             bar.update(1)
-    print(f"wrote {len(indices)} episodes to {out}")
+    print(f"wrote {len(indices)} episodes to {args.output}")
     return 0

@@ -20,6 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--signal", choices=SIGNALS, default="nominal",
                    help="robot signal to render: nominal (default), raw actions or logged states")
     p.add_argument("--heldout", type=float, default=0.1, help="share of episodes held out (default 0.1)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output folder")
     p.set_defaults(func=run)
 
 
@@ -31,7 +32,8 @@ def run(args: argparse.Namespace) -> int:
                         heldout_fraction=args.heldout)
     n = len(list(Path(args.episodes).glob("*.npz")))
     with progress_bar(n, "prepare", unit="episode") as bar:
-        summary = prepare_clips(args.episodes, args.output, cfg, load_robot, on_episode=lambda _: bar.update(1))
+        summary = prepare_clips(args.episodes, args.output, cfg, load_robot, on_episode=lambda _: bar.update(1),
+                                overwrite=args.overwrite)
     print(f"wrote {len(summary['clips'])} clips to {args.output}")
     for item in summary["skipped"]:
         print(f"skipped {item['episode']} ({item['frames']} frames): {item['reason']}")

@@ -23,6 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--frames", type=int, default=96, help="frames per episode (default 96)")
     p.add_argument("--fps", type=float, default=16.0, help="frames per second (default 16)")
     p.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output folder")
     p.set_defaults(func=run)
 
 
@@ -30,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = EpisodeConfig(fps=args.fps, n_frames=args.frames, height=args.size[0], width=args.size[1])
     with progress_bar(args.episodes, "simdata", unit="episode") as bar:
         episodes = generate_dataset(args.output, args.episodes, args.robot, args.seed, cfg, args.workers,
-                                    on_episode=lambda _: bar.update(1))
+                                    on_episode=lambda _: bar.update(1), overwrite=args.overwrite)
     contact = sum(e["contact_frames"] > 0 for e in episodes)
     print(f"wrote {len(episodes)} episodes ({contact} with contact) to {args.output}")
     return 0

@@ -14,7 +14,7 @@ import numpy as np
 
 from h2r.errors import H2RError
 from h2r.formats.video import write_mp4
-from h2r.io import load_npz, save_json, save_npz
+from h2r.io import atomic_dir, load_npz, save_json, save_npz
 from h2r.robots import load_robot
 from h2r.sim.episode import EpisodeConfig, generate_episode
 
@@ -51,30 +51,31 @@ def _make_episode(robot_name: str, seed: int, index: int, cfg: EpisodeConfig, ou
 
 def generate_dataset(out_dir: str | os.PathLike, n_episodes: int, robot_name: str, seed: int = 0,
                      cfg: EpisodeConfig | None = None, workers: int = 1,
-                     on_episode: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+                     on_episode: Callable[[dict[str, Any]], None] | None = None,
+                     overwrite: bool = False) -> list[dict[str, Any]]:
     """Write episodes ``0..n_episodes-1`` and an index (``episodes.json``) to ``out_dir``.
 
-    Episode i depends only on (seed, i, cfg, robot), whatever the number of workers.
+    Episode i depends only on (seed, i, cfg, robot), whatever the number of workers. The folder appears
+    only when complete (a non-empty ``out_dir`` is an error unless ``overwrite``, which replaces it).
     """
     if n_episodes < 1:
         raise H2RError(f"--episodes must be at least 1 (got {n_episodes})")
     cfg = cfg or EpisodeConfig()
     load_robot(robot_name)  # fail fast on an unknown robot, before any worker starts
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    jobs = [(robot_name, seed, i, cfg, str(out)) for i in range(n_episodes)]
     results: list[dict[str, Any]] = []
-    if workers <= 1:
-        for job in jobs:
-            results.append(_make_episode(*job))
-            if on_episode:
-                on_episode(results[-1])
-    else:
-        with cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            for future in cf.as_completed([pool.submit(_make_episode, *job) for job in jobs]):
-                results.append(future.result())
+    with atomic_dir(out_dir, overwrite) as out:
+        jobs = [(robot_name, seed, i, cfg, str(out)) for i in range(n_episodes)]
+        if workers <= 1:
+            for job in jobs:
+                results.append(_make_episode(*job))
                 if on_episode:
                     on_episode(results[-1])
-    results.sort(key=lambda r: r["name"])
-    save_json(out / INDEX_FILE, {"robot": robot_name, "seed": seed, "config": asdict(cfg), "episodes": results})
+        else:
+            with cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+                for future in cf.as_completed([pool.submit(_make_episode, *job) for job in jobs]):
+                    results.append(future.result())
+                    if on_episode:
+                        on_episode(results[-1])
+        results.sort(key=lambda r: r["name"])
+        save_json(out / INDEX_FILE, {"robot": robot_name, "seed": seed, "config": asdict(cfg), "episodes": results})
     return results

@@ -86,3 +86,23 @@ def test_cli_errors_are_one_line(tmp_path: Path, capsys) -> None:
     assert main(["prepare", str(tmp_path), "-o", str(tmp_path / "out"), "--size", "8x8"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("h2r prepare: error:") and "no episode .npz" in err and "\n" not in err
+
+
+def test_a_stopped_run_leaves_nothing_and_a_full_folder_needs_overwrite(episodes: Path, tmp_path: Path,
+                                                                         capsys) -> None:
+    out = tmp_path / "clips"
+
+    def stop(_: str) -> None:  # after the first episode's clips are written
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        prepare_clips(episodes, out, PrepareConfig(frames=F, height=H, width=W), load_robot, on_episode=stop)
+    assert list(tmp_path.iterdir()) == []  # neither the folder nor its temporary twin
+    out.mkdir()
+    (out / "stale.npz").write_bytes(b"")
+    args = ["prepare", str(episodes), "-o", str(out), "--frames", str(F), "--size", f"{H}x{W}"]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "not empty" in err and "--overwrite" in err and "\n" not in err and (out / "stale.npz").exists()
+    assert main([*args, "--overwrite"]) == 0
+    assert not (out / "stale.npz").exists() and (out / "summary.json").is_file()

@@ -32,3 +32,11 @@ def test_simdata_bad_robot_is_one_line(tmp_path: Path, capsys) -> None:
     assert main(["simdata", "-o", str(tmp_path), "--episodes", "1", "--robot", "no_such_robot"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("h2r simdata: error:") and "\n" not in err
+
+
+def test_simdata_refuses_a_non_empty_folder(tmp_path: Path, capsys) -> None:
+    (tmp_path / "episode_000000.npz").write_bytes(b"")
+    assert main(["simdata", "-o", str(tmp_path), "--episodes", "1", "--size", "24x32", "--frames", "6"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "not empty" in err and "--overwrite" in err and "\n" not in err
+    assert [p.name for p in tmp_path.iterdir()] == ["episode_000000.npz"]
