@@ -69,7 +69,8 @@ SIGNALS = ("nominal", "raw", "logged")
 DEFAULT_STEPS_FACTOR = 3
 MOVING_WEIGHT = 100.0  # loss weight of moving-object pixels in the `mesh_depth_moving` variant (not tuned)
 TEST_SEED = 2  # simdata seed of the extra held-out episodes (the training episodes use seed 1)
-TEST_VARIANTS = ("mesh_depth", "default", "default_mean", "mesh_depth_moving", "mesh_depth_moving_mean")  # evaluated on the extra held-out episodes too
+# evaluated on the extra held-out episodes too
+TEST_VARIANTS = ("mesh_depth", "default", "default_mean", "mesh_depth_moving", "mesh_depth_moving_mean")
 BLUR_PX = (0.5, 1.0, 2.0)  # standard deviations of the blurred-static controls
 BLUR_CLAIM_PX = 1.0  # the control the models are tested against
 CHECKED = ("default", "default_mean", "mesh_depth_moving", "mesh_depth_moving_mean")  # models set against the controls
