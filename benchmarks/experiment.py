@@ -25,6 +25,9 @@ Variants (paper Table 1, Table 2 and the oracle-state diagnostic; same steps, ba
     mesh_depth_moving  nominal -> nominal, mesh_depth with moving-object pixels weighted MOVING_WEIGHT times
                     in the loss (`h2r train --moving-weight`): a method change, not in the paper
     mesh_depth_moving_mean  that run's one-step mean
+    regression      nominal -> nominal, mesh_depth trained only at noise level sigmoid(REGRESSION_LOGIT) ~ 1
+                    (`h2r train --logit-mean --logit-std 0`), i.e. a regression to the mean video, scored by its
+                    one-step prediction: not in the paper
 
 The model-free baselines (static frame, composite) come with every evaluation, on its test clips. A
 control for the moving-object metric, the static frame under Gaussian blurs of BLUR_PX, is scored on both
@@ -68,12 +71,15 @@ DEFAULT_MODEL = REPO / "checkpoints" / "default"
 SIGNALS = ("nominal", "raw", "logged")
 DEFAULT_STEPS_FACTOR = 3
 MOVING_WEIGHT = 100.0  # loss weight of moving-object pixels in the `mesh_depth_moving` variant (not tuned)
+REGRESSION_LOGIT = 8.0  # the `regression` variant's one training noise level, as a logit: sigma = 0.99966
 TEST_SEED = 2  # simdata seed of the extra held-out episodes (the training episodes use seed 1)
 # evaluated on the extra held-out episodes too
-TEST_VARIANTS = ("mesh_depth", "default", "default_mean", "mesh_depth_moving", "mesh_depth_moving_mean")
+TEST_VARIANTS = ("mesh_depth", "default", "default_mean", "mesh_depth_moving", "mesh_depth_moving_mean",
+                 "regression")
 BLUR_PX = (0.5, 1.0, 2.0)  # standard deviations of the blurred-static controls
 BLUR_CLAIM_PX = 1.0  # the control the models are tested against
-CHECKED = ("default", "default_mean", "mesh_depth_moving", "mesh_depth_moving_mean")  # models set against the controls
+# the models set against the controls
+CHECKED = ("default", "default_mean", "mesh_depth_moving", "mesh_depth_moving_mean", "regression")
 METRICS = (("psnr", "PSNR dB"), ("ssim", "SSIM"), ("psnr_moving", "moving-object PSNR dB"), ("lpips", "LPIPS"))
 
 
@@ -87,10 +93,12 @@ class Variant:
     steps_factor: int = 1  # training steps, as a multiple of the shared budget
     moving_weight: float = 1.0  # `h2r train --moving-weight`
     sample_steps: int | None = None  # `h2r eval --steps`; None: the model's default
+    noise_logit: float | None = None  # train at the one noise level sigmoid(noise_logit); None: logit-normal
 
     def run_name(self, seed: int, steps: int) -> str:
         suffix = f"_{steps * self.steps_factor}steps" if self.steps_factor > 1 else ""
         suffix += f"_moving{self.moving_weight:g}" if self.moving_weight != 1 else ""
+        suffix += f"_logit{self.noise_logit:g}" if self.noise_logit is not None else ""
         return f"{self.train_signal}_{self.layout}_s{seed}{suffix}"
 
     def title(self, steps: int) -> str:
@@ -99,6 +107,11 @@ class Variant:
 
     def eval_options(self) -> list[str]:
         return ["--steps", str(self.sample_steps)] if self.sample_steps else []
+
+    def train_options(self) -> list[str]:
+        options = ["--moving-weight", f"{self.moving_weight:g}"] if self.moving_weight != 1 else []
+        return options + (["--logit-mean", f"{self.noise_logit:g}", "--logit-std", "0"]
+                          if self.noise_logit is not None else [])
 
 
 VARIANTS = (
@@ -117,6 +130,8 @@ VARIANTS = (
     Variant("mesh_depth_moving_mean", "nominal", "mesh_depth", "nominal",
             f"mesh + depth, nominal, moving-object pixels x{MOVING_WEIGHT:g} in the loss", moving_weight=MOVING_WEIGHT,
             sample_steps=1),
+    Variant("regression", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal, trained at noise level 1 only",
+            sample_steps=1, noise_logit=REGRESSION_LOGIT),
 )
 BY_NAME = {v.name: v for v in VARIANTS}
 MOVING_NOTE = (f"`mesh_depth_moving` is the `mesh_depth` command with `--moving-weight {MOVING_WEIGHT:g}`: the flow loss "
@@ -129,6 +144,13 @@ MEAN_NOTE = ("`default_mean` is the default model sampled with one Euler step fr
              "about the video: its estimate of the mean of the videos the conditions allow, the prediction with the "
              "least expected squared error, blurred wherever the model is unsure. This evaluation was added after the "
              "sampled default model left the moving-object claims unresolved on both held-out sets.")
+REGRESSION_NOTE = ("`regression` is the `mesh_depth` command trained only at noise level "
+                   f"sigmoid({REGRESSION_LOGIT:g}) = 0.9997 (`--logit-mean {REGRESSION_LOGIT:g} --logit-std 0`), "
+                   "where the noisy input carries next to nothing of the video, so the network learns the mean "
+                   "video given the conditions: a deterministic regression model with the same network, data and "
+                   "budget, scored by its one-step prediction. It was added after the blur controls below showed "
+                   "that the other models' one-step means fall short of them, to test whether a model trained for the "
+                   "mean does better.")
 TABLES = (  # (title, variants, note under the table)
     ("Conditioning interface (paper Table 1)", ("state", "mesh_depth"), ""),
     ("Robot signal and depth (paper Table 2)", ("mesh_raw", "mesh_nominal", "mesh_depth"), ""),
@@ -137,6 +159,8 @@ TABLES = (  # (title, variants, note under the table)
      MEAN_NOTE),
     ("Moving-object pixels weighted in the loss (a method change, not in the paper)",
      ("mesh_depth", "mesh_depth_moving", "mesh_depth_moving_mean"), MOVING_NOTE),
+    ("A regression model: the same network trained only near pure noise (not in the paper)",
+     ("mesh_depth", "default_mean", "regression"), REGRESSION_NOTE),
 )
 
 
@@ -248,9 +272,7 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
 
 def _train(runner: Runner, v: Variant, work: Path, config: str, seed: int, steps: int, run: Path) -> None:
     """`h2r train` of variant ``v`` into ``run``, resumed when a killed run left its state."""
-    options = ["--threads", str(runner.threads)] if runner.threads else []
-    if v.moving_weight != 1:
-        options += ["--moving-weight", f"{v.moving_weight:g}"]
+    options = (["--threads", str(runner.threads)] if runner.threads else []) + v.train_options()
     runner.h2r(["train", "--data", str(work / f"clips_{v.train_signal}"), "--config", config, "--layout", v.layout,
                 "--steps", str(steps), "--seed", str(seed), *options, "-o", str(run)], _trained(run, steps),
                ("--resume",) if (run / "checkpoint" / "train_state.safetensors").is_file() else ())
@@ -341,6 +363,7 @@ CLAIMS = (
      ("mesh_depth_moving", "model"), ("mesh_depth", "model"), "psnr_moving", 0.0),
     *_beats_baselines("weighted mesh + depth", "mesh_depth_moving"),
     *_beats_baselines("weighted mesh + depth's one-step mean", "mesh_depth_moving_mean"),
+    *_beats_baselines("the regression model", "regression"),
     ("weighting moving-object pixels keeps PSNR (weighted vs plain mesh + depth, PSNR)",
      ("mesh_depth_moving", "model"), ("mesh_depth", "model"), "psnr", 0.0),
 )

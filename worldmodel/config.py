@@ -86,7 +86,7 @@ class TrainConfig:
     ema_decay: float = 0.999
     cond_dropout: float = 0.1  # probability of dropping the rendered streams and state (for guidance)
     moving_weight: float = 1.0  # loss weight of moving-object pixels of the target (metrics.clip_moving_mask); 1: plain MSE
-    logit_mean: float = 0.0
+    logit_mean: float = 0.0   # training noise levels: sigmoid(N(logit_mean, logit_std)), then shifted
     logit_std: float = 1.0
     log_every: int = 10
     eval_every: int = 200
@@ -101,6 +101,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if not self.moving_weight > 0:
             raise WorldModelError(f"moving_weight must be > 0 (1 weights every pixel alike), got {self.moving_weight}")
+        if not self.logit_std >= 0:
+            raise WorldModelError(f"logit_std must be >= 0 (0 trains at one noise level), got {self.logit_std}")
 
 
 @dataclass(frozen=True)

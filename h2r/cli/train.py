@@ -28,6 +28,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--moving-weight", type=float, metavar="W",
                    help="loss weight of moving-object pixels, where the target differs from the static frame "
                         "outside the rendered robot (default 1: every pixel alike)")
+    p.add_argument("--logit-mean", type=float, metavar="M",
+                   help="mean of the logit-normal training noise levels (default 0; large M trains only near pure "
+                        "noise, i.e. a regression to the mean video)")
+    p.add_argument("--logit-std", type=float, metavar="S", help="its standard deviation (default 1)")
     p.add_argument("--ckpt-every", type=int, help="steps between checkpoints")
     p.add_argument("--threads", type=int, help="CPU threads for torch (default: torch's choice; on a CPU shared with other jobs "
                         "1 is often several times faster)")
@@ -58,7 +62,8 @@ def _train(args: argparse.Namespace, out: Path, rank0: bool) -> int:
     base = load_run_config(args.config)
     run_cfg = RunConfig(replace(base.model, layout=args.layout),
                         replace(base.train, steps=args.steps, batch_size=args.batch_size, lr=args.lr, seed=args.seed,
-                                moving_weight=args.moving_weight,
+                                moving_weight=args.moving_weight, logit_mean=args.logit_mean,
+                                logit_std=args.logit_std,
                                 ckpt_every=args.ckpt_every))
     with progress_bar(run_cfg.train.steps, "train", unit="step") as bar:
         def on_log(record: dict) -> None:  # rank 0 only

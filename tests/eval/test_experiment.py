@@ -25,18 +25,19 @@ def test_quick_experiment_writes_the_report(tmp_path):
         assert heading in text
     for label in ("state (AdaLN)", "mesh, raw actions", "train logged / test nominal", "composite (raw clips)",
                   "(default model), 30 steps", "moving-object pixels x100 in the loss", "--moving-weight 100 ",
-                  "(default model), 30 steps, 1-step sampling |", "| static blurred 0.5 px |", "--steps 1 "):
+                  "(default model), 30 steps, 1-step sampling |", "| static blurred 0.5 px |", "--steps 1 ",
+                  "--logit-mean 8 --logit-std 0 -o", "trained at noise level 1 only, 1-step sampling |"):
         assert label in text
     assert "h2r prepare" in text and "--signal logged" in text and "Machine:" in text
     strips = sorted(p.name for p in (out / "results").glob("strip_*.png"))
-    assert len(strips) == 10
+    assert len(strips) == 11
     data = json.loads((out / "results" / "experiment.json").read_text())
     runs = {r for r in data["train_s"]}
-    assert len(runs) == 7  # logged mesh_depth trained once, tested on logged and nominal clips
+    assert len(runs) == 8  # logged mesh_depth trained once, tested on logged and nominal clips
     psnr = data["results"]["default"]["0"]["methods"]["model"]["mean"]["psnr"]
     assert 0 < psnr < 100
     assert sorted(data["test_results"]) == ["default", "default_mean", "mesh_depth", "mesh_depth_moving",
-                                            "mesh_depth_moving_mean"]  # the extra held-out episodes, all held out
+                                            "mesh_depth_moving_mean", "regression"]  # the extra held-out episodes
     assert data["test_results"]["default_mean"]["0"]["steps"] == 1 and data["results"]["default"]["0"]["steps"] is None
     extra = data["test_results"]["default"]["0"]
     assert extra["data"].endswith("test_clips_nominal") and extra["clips"] > 0
