@@ -54,7 +54,7 @@ import shutil
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -114,6 +114,11 @@ class Variant:
                           if self.noise_logit is not None else [])
 
 
+DEFAULT_VARIANT = Variant("default", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal (default model)",
+                          steps_factor=DEFAULT_STEPS_FACTOR)
+MOVING_VARIANT = Variant("mesh_depth_moving", "nominal", "mesh_depth", "nominal",
+                         f"mesh + depth, nominal, moving-object pixels x{MOVING_WEIGHT:g} in the loss",
+                         moving_weight=MOVING_WEIGHT)
 VARIANTS = (
     Variant("state", "nominal", "state", "nominal", "state (AdaLN), nominal"),
     Variant("mesh_raw", "raw", "mesh", "raw", "mesh, raw actions"),
@@ -121,15 +126,10 @@ VARIANTS = (
     Variant("mesh_depth", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal"),
     Variant("logged_logged", "logged", "mesh_depth", "logged", "train logged / test logged (oracle)"),
     Variant("logged_nominal", "logged", "mesh_depth", "nominal", "train logged / test nominal"),
-    Variant("default", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal (default model)",
-            steps_factor=DEFAULT_STEPS_FACTOR),
-    Variant("default_mean", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal (default model)",
-            steps_factor=DEFAULT_STEPS_FACTOR, sample_steps=1),
-    Variant("mesh_depth_moving", "nominal", "mesh_depth", "nominal",
-            f"mesh + depth, nominal, moving-object pixels x{MOVING_WEIGHT:g} in the loss", moving_weight=MOVING_WEIGHT),
-    Variant("mesh_depth_moving_mean", "nominal", "mesh_depth", "nominal",
-            f"mesh + depth, nominal, moving-object pixels x{MOVING_WEIGHT:g} in the loss", moving_weight=MOVING_WEIGHT,
-            sample_steps=1),
+    DEFAULT_VARIANT,
+    replace(DEFAULT_VARIANT, name="default_mean", sample_steps=1),  # the same run, one-step sampled
+    MOVING_VARIANT,
+    replace(MOVING_VARIANT, name="mesh_depth_moving_mean", sample_steps=1),
     Variant("regression", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal, trained at noise level 1 only",
             sample_steps=1, noise_logit=REGRESSION_LOGIT),
 )

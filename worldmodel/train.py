@@ -32,7 +32,15 @@ from worldmodel.checkpoint import (
     read_meta,
     save_checkpoint,
 )
-from worldmodel.config import RunConfig, TrainConfig, replace, resolution_shift, to_dict, train_config_from_dict
+from worldmodel.config import (
+    RunConfig,
+    TrainConfig,
+    model_config_from_dict,
+    replace,
+    resolution_shift,
+    to_dict,
+    train_config_from_dict,
+)
 from worldmodel.data import ClipDataset, to_uint8
 from worldmodel.errors import WorldModelError
 from worldmodel.flow import (
@@ -277,6 +285,12 @@ def _save(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.opt
     distributed.barrier()
 
 
+def _changed(earlier: Any, now: Any, allowed: tuple[str, ...] = ()) -> tuple[dict[str, Any], list[str]]:
+    """The earlier config as a dict, and the fields other than ``allowed`` where ``now`` differs from it."""
+    before, after = to_dict(earlier), to_dict(now)
+    return before, sorted(k for k in after if k not in allowed and before.get(k) != after[k])
+
+
 def _restore(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer,
              ema: EMA | None, cfg: TrainConfig) -> tuple[int, float | None]:
     """Load the run's last checkpoint; returns its step and the training wall seconds up to it (None when
@@ -287,14 +301,13 @@ def _restore(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.
         raise WorldModelError(f"{out_dir}: nothing to resume (no {CHECKPOINT_DIR}/train_state.safetensors); "
                               "drop --resume to start a new run")
     meta = read_meta(directory)
-    current = json.loads(json.dumps(to_dict(core.config)))
-    if meta["model"] != current:
-        changed = sorted(k for k, v in current.items() if meta["model"].get(k) != v)
+    earlier, changed = _changed(model_config_from_dict(meta["model"]), core.config)
+    if changed:
         raise WorldModelError(f"{directory}: was trained with a different model config ({', '.join(changed)}: "
-                              f"{', '.join(str(meta['model'].get(k)) for k in changed)}); resume with the same "
+                              f"{', '.join(str(earlier.get(k)) for k in changed)}); resume with the same "
                               "--config/--layout or start a new RUN_DIR")
-    earlier, now = to_dict(train_config_from_dict(meta["train"])), to_dict(cfg)
-    changed = sorted(k for k in now if k not in RESUMABLE_FIELDS and earlier[k] != now[k])
+    earlier, changed = _changed(train_config_from_dict(meta["train"]), cfg, RESUMABLE_FIELDS)
+    now = to_dict(cfg)
     if changed:
         raise WorldModelError(f"{directory}: was trained with {', '.join(f'{k} {earlier[k]}' for k in changed)}, "
                               f"not {', '.join(f'{k} {now[k]}' for k in changed)}; resume with the same training "
