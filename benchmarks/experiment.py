@@ -31,7 +31,7 @@ Variants (paper Table 1, Table 2 and the oracle-state diagnostic; same steps, ba
 
 The model-free baselines (static frame, composite) come with every evaluation, on its test clips. A
 control for the moving-object metric, the static frame under Gaussian blurs of BLUR_PX, is scored on both
-held-out sets (in process, `worldmodel.evaluate.evaluate(blur_px=...)`). The
+held-out sets (in process, `worldmodel.evaluate.evaluate(blur_px=...)`, kept in WORK/controls). The
 moving-object mask of every evaluation excludes the robot rendered from the logged states (where the
 robot really is), so all variants are scored on the same pixels.
 `--only` trains and evaluates a subset and writes no report, so several processes can share the
@@ -60,6 +60,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from h2r.io import save_json
 from h2r.prepare import SUMMARY_FILE, episode_of
 from h2r.sim.dataset import INDEX_FILE
 from worldmodel.checkpoint import read_weights
@@ -134,11 +135,11 @@ VARIANTS = (
             sample_steps=1, noise_logit=REGRESSION_LOGIT),
 )
 BY_NAME = {v.name: v for v in VARIANTS}
-MOVING_NOTE = (f"`mesh_depth_moving` is the `mesh_depth` command with `--moving-weight {MOVING_WEIGHT:g}`: the flow loss "
-               "weighs the target's moving-object pixels (the metric's mask, taken with each clip's own robot render) "
-               f"{MOVING_WEIGHT:g} times. In the full benchmark's training clips they are 0.05% of the pixels, so this makes "
-               "them about 5% of the loss. The variant was added after both held-out sets left the moving-object claims unresolved; "
-               "its one weight was set before its training and not tuned.")
+MOVING_NOTE = (f"`mesh_depth_moving` is the `mesh_depth` command with `--moving-weight {MOVING_WEIGHT:g}`: the flow "
+               "loss weighs the target's moving-object pixels (the metric's mask, taken with each clip's own robot "
+               f"render) {MOVING_WEIGHT:g} times. In the full benchmark's training clips they are 0.05% of the pixels, "
+               "so this makes them about 5% of the loss. The variant was added after both held-out sets left the "
+               "moving-object claims unresolved; its one weight was set before its training and not tuned.")
 MEAN_NOTE = ("`default_mean` is the default model sampled with one Euler step from pure noise (`h2r eval --steps 1`). "
              "That step returns the network's clean-video prediction at noise level 1, where the noise says nothing "
              "about the video: its estimate of the mean of the videos the conditions allow, the prediction with the "
@@ -263,11 +264,21 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
                     runner, run, work, "test_clips_nominal", "test_clips_logged", seed,
                     work / "eval_test" / f"{v.name}_s{seed}.json", v.eval_options())) is not None:
                 test_results.setdefault(v.name, {})[seed] = evaluation
-    controls = {} if only else {prefix: evaluate(work / f"{prefix}clips_nominal", "heldout",
-                                                  mask_dir=work / f"{prefix}clips_logged", blur_px=BLUR_PX)
-                                for prefix in ("", "test_")}
+    controls = {} if only else {prefix: _controls(work, prefix) for prefix in ("", "test_")}
+    indexes = {prefix: work / f"{prefix}episodes" / INDEX_FILE for prefix, *_ in datasets}
+    provenance = {prefix: json.loads(f.read_text()).get("provenance") for prefix, f in indexes.items() if f.is_file()}
     return {"results": results, "test_results": test_results, "train_s": train_s, "reproduced": reproduced,
-            "controls": controls}
+            "controls": controls, "data_provenance": provenance}
+
+
+def _controls(work: Path, prefix: str) -> dict:
+    """The baselines and blurred-static controls on the held-out clips of ``work/{prefix}clips_nominal``,
+    computed once and kept in ``work/controls`` (they need no model and are deterministic)."""
+    out = work / "controls" / f"{prefix}blur_{'_'.join(f'{sigma:g}' for sigma in BLUR_PX)}.json"
+    if not out.is_file():
+        save_json(out, evaluate(work / f"{prefix}clips_nominal", "heldout", mask_dir=work / f"{prefix}clips_logged",
+                                blur_px=BLUR_PX))
+    return json.loads(out.read_text())
 
 
 def _train(runner: Runner, v: Variant, work: Path, config: str, seed: int, steps: int, run: Path) -> None:
@@ -396,6 +407,16 @@ def metric_row(label: str, per_seed: list[dict], metrics: list[str]) -> str:
     return "| " + label + " | " + " | ".join(stat([m["mean"].get(k) for m in per_seed]) for k in metrics) + " |"
 
 
+def data_versions(record: dict | None) -> str:
+    """The sentence saying which code and libraries made the benchmark's episodes."""
+    if not record:
+        return ("Library versions of the data: not recorded (the episodes predate `h2r simdata` recording them; "
+                "a simulator or renderer of another version may make slightly different episodes).")
+    packages = ", ".join(f"{k} {record['packages'][k]}" for k in ("mujoco", "moderngl", "numpy", "torch")
+                         if k in record["packages"])
+    return f"Episodes made by {record['code']} with {packages}, Python {record['python']} (`episodes.json`)."
+
+
 def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path, robot: str, wall_s: float) -> str:
     """The markdown report; copies the first seed's frame strips into ``out``."""
     results = run["results"]
@@ -416,7 +437,8 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
              "means (definitions in `worldmodel/metrics.py`): moving-object pixels differ from the static frame by "
              f"> {first['moving_threshold']} levels, outside the logged-state robot render dilated by "
              f"{first['robot_dilate_px']} px; PSNR capped at {first['psnr_cap_db']} dB. {first['lpips']}.")
-    lines = ["# Simulated benchmark: world-model variants and model-free baselines", "", machine, "", setup, ""]
+    lines = ["# Simulated benchmark: world-model variants and model-free baselines", "", machine, "", setup, "",
+             data_versions(run.get("data_provenance", {}).get("")), ""]
     for title, names, note in TABLES:
         lines += [f"## {title}", "", header]
         for name in names:
@@ -427,9 +449,9 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
         if note:
             lines += [note, ""]
     if not results["default"] and (DEFAULT_MODEL / "MODEL_CARD.md").is_file():  # the last table is the default's
-        lines += ["The shipped `checkpoints/default` is not from this run (its `default` variant has not finished); "
-                  "its `MODEL_CARD.md` says what it was trained on and how it scored.", ""]
-    lines += ["## The paper's claims at this scale (seed " f"{seeds[0]}; paired over held-out clips)", "",
+        lines += [("The shipped `checkpoints/default` is not from this run (its `default` variant has not "
+                   "finished); its `MODEL_CARD.md` says what it was trained on and how it scored."), ""]
+    lines += [f"## The paper's claims at this scale (seed {seeds[0]}; paired over held-out clips)", "",
               ("A claim holds when the whole 95% bootstrap interval of the paired difference clears its margin, "
                "fails when the whole interval is below it, and is not resolved otherwise. The verdict uses the "
                "interval that resamples whole held-out episodes, because the clips of one episode (two cameras, "
@@ -455,8 +477,8 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
         (out / f"strip_{v.name}.png").write_bytes(png.read_bytes())
         lines.append(f"**{v.title(scale.steps)}**  \n![{v.name}](results/strip_{v.name}.png)\n")
     lines += reproduced_section(run["reproduced"])
-    lines += ["## Training wall time", "", "Runs may have shared the CPU with each other (`--only` in several "
-              "processes), so these say what a run cost here, not how the variants compare in speed.", ""]
+    lines += ["## Training wall time", "", ("Runs may have shared the CPU with each other (`--only` in several "
+              "processes), so these say what a run cost here, not how the variants compare in speed."), ""]
     lines += [f"- {k}: {_wall(s)}" for k, s in run["train_s"].items()]
     lines += ["", "## Commands", "", "```"] + runner.commands + ["```", ""]
     return "\n".join(lines)
@@ -581,21 +603,21 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
     params = sum(t.numel() for t in read_weights(source / "model.safetensors").values())
     card = "\n".join([
         "# Default world model (`h2r convert` without `--model`)", "",
-        f"Tiny pixel-space video DiT, layout `{meta['layout']}` (robot RGB + end-effector depth + scene depth, "
+        (f"Tiny pixel-space video DiT, layout `{meta['layout']}` (robot RGB + end-effector depth + scene depth, "
         f"static RGB in the inpainting slot), {params / 1e6:.2f} M parameters, "
         f"{meta['model']['frames']} frames at {meta['model']['height']}x{meta['model']['width']}; longer videos are "
         "sampled in windows of that length. Trained from scratch on CPU by `benchmarks/experiment.py` (its "
         f"`default` variant: the `mesh_depth` command with {variant.steps_factor}x the steps); "
-        "`examples/train_default_model.sh` runs the same data and training commands.", "",
-        f"- **Data:** {scale.episodes} simulated `panda_inspire` table-top episodes (`h2r simdata`, seed 1) of "
+        "`examples/train_default_model.sh` runs the same data and training commands."), "",
+        (f"- **Data:** {scale.episodes} simulated `panda_inspire` table-top episodes (`h2r simdata`, seed 1) of "
         f"{scale.episode_frames} frames, cut into {scale.clip_frames}-frame clips at {scale.size} rendered from the "
-        f"nominal trajectory (`h2r prepare --signal nominal`); {int(scale.heldout * 100)}% of episodes held out.",
-        f"- **Training:** {meta['step']} steps of batch {meta['train']['batch_size']}, AdamW lr "
+        f"nominal trajectory (`h2r prepare --signal nominal`); {int(scale.heldout * 100)}% of episodes held out."),
+        (f"- **Training:** {meta['step']} steps of batch {meta['train']['batch_size']}, AdamW lr "
         f"{meta['train']['lr']}, EMA {meta['train']['ema_decay']}, seed {meta['train']['seed']}; "
         "on a 2-core CPU (machine and load: `docs/results.md`; torch threads as in the command below), training "
-        f"wall time {_wall(run['train_s'].get(name), 'min')}.",
-        f"- **Held-out metrics** ({evaluation['clips']} clips, {evaluation['clips_with_motion']} with moving-object "
-        "pixels; sampling with 20 Euler steps, seed 0):", "",
+        f"wall time {_wall(run['train_s'].get(name), 'min')}."),
+        (f"- **Held-out metrics** ({evaluation['clips']} clips, {evaluation['clips_with_motion']} with moving-object "
+        "pixels; sampling with 20 Euler steps, seed 0):"), "",
         "| method | PSNR dB | SSIM | moving-object PSNR dB |", "|---|---|---|---|", *rows, "", *extra_line,
         "Full comparison with the other variants: `docs/results.md`.", "", "## Commands", "", "```",
         *commands, "```", ""])

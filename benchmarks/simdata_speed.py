@@ -33,7 +33,7 @@ def _timed(argv: list[str]) -> tuple[float, float]:
 
 
 def _count(folder: Path) -> int:
-    return len([p for p in folder.glob("*.npz")])
+    return len(list(folder.glob("*.npz")))
 
 
 def _row(command: str, size: str, items: int, wall: float, cpu: float, unit: str) -> dict:

@@ -22,6 +22,7 @@ from h2r.conditioning import model_conditions
 from h2r.errors import H2RError
 from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
+from h2r.provenance import provenance
 from h2r.sim.context import StaticScene
 from h2r.sim.dataset import load_episode
 from h2r.sim.nominal import SIGNALS, nominal_trajectory, raw_trajectory
@@ -129,11 +130,13 @@ def _static_context(ep: dict[str, np.ndarray], scene: StaticScene | None, cam: s
 
 def prepare_clips(episodes_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: PrepareConfig,
                   robot_loader: Callable[[str], Any],
-                  on_episode: Callable[[str], None] | None = None, overwrite: bool = False) -> dict[str, Any]:
+                  on_episode: Callable[[str, int], None] | None = None, overwrite: bool = False) -> dict[str, Any]:
     """Write one clip ``.npz`` per (episode, camera, window) and ``summary.json``; returns the summary.
 
-    Episodes shorter than ``cfg.frames`` are skipped and listed. The folder appears only when complete (a
-    non-empty ``out_dir`` is an error unless ``overwrite``, which replaces it).
+    ``on_episode(name, total)`` is called after each episode, with the number of episodes. Episodes shorter
+    than ``cfg.frames`` are skipped and listed. The folder appears only when complete (a non-empty
+    ``out_dir`` is an error unless ``overwrite``, which replaces it). The summary records the library
+    versions that made the clips (``provenance``).
     """
     paths = sorted(Path(episodes_dir).glob("*.npz"))
     if not paths:
@@ -151,8 +154,8 @@ def prepare_clips(episodes_dir: str | os.PathLike, out_dir: str | os.PathLike, c
                     save_clip(out / f"{name}.npz", **clip)
                     written.append({"clip": name, "episode": path.stem, "split": clip["split"]})
             if on_episode:
-                on_episode(path.stem)
+                on_episode(path.stem, len(paths))
         summary = {"signal": cfg.signal, "frames": cfg.frames, "size": [cfg.height, cfg.width],
-                   "clips": written, "skipped": skipped}
+                   "clips": written, "skipped": skipped, "provenance": provenance()}
         save_json(out / SUMMARY_FILE, summary)
     return summary

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import os
 import shlex
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -13,20 +12,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from h2r import __version__
 from h2r.formats.video import write_mp4
 from h2r.io import atomic_file
-
-
-def code_version() -> str:
-    """``h2r <version>`` plus the git commit of the source tree when it is a checkout."""
-    root = Path(__file__).resolve().parent.parent
-    try:
-        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
-                             text=True, timeout=5, check=True).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        sha = ""
-    return f"h2r {__version__}" + (f" ({sha})" if sha else "")
+from h2r.provenance import code_version
 
 
 def record_command(run_dir: str | os.PathLike) -> None:

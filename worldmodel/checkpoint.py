@@ -2,7 +2,7 @@
 
 A checkpoint is a directory::
 
-    config.json              model config, layout, training config, code version, step
+    config.json              model config, layout, training config, code version, step, torch/Python versions
     model.safetensors        inference weights (the EMA when training keeps one); for the Wan
                              backbone only the trained part (widened patch embedding + LoRA)
     train_state.safetensors  raw weights and optimizer moments, for --resume
@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import platform
 import shutil
 import tempfile
 from pathlib import Path
@@ -78,7 +79,8 @@ def save_checkpoint(directory: str | os.PathLike, model: nn.Module, train_config
     try:
         save_file(trained_state_dict(model) if weights is None else weights, str(tmp / "model.safetensors"))
         meta = {"format": FORMAT_VERSION, "model": to_dict(model.config), "layout": model.config.layout,
-                "train": to_dict(train_config), "code_version": code_version, "step": step}
+                "train": to_dict(train_config), "code_version": code_version, "step": step,
+                "versions": {"torch": torch.__version__, "python": platform.python_version()}}
         if train_s is not None:
             meta["train_s"] = round(train_s, 1)
         (tmp / "config.json").write_text(json.dumps(meta, indent=2) + "\n")

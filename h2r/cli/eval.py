@@ -32,6 +32,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from h2r.io import atomic_file, save_json
+    from h2r.provenance import provenance
     from worldmodel.checkpoint import load_checkpoint
     from worldmodel.data import ClipDataset
     from worldmodel.evaluate import evaluate, frame_strip
@@ -54,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
     if shown:
         with atomic_file(args.strip, ".png") as tmp:
             cv2.imwrite(str(tmp), shown.pop("rows")[..., ::-1])
-    results.update(model=args.model, data=args.data, strip={"png": args.strip, **shown} if shown else None)
+    results.update(model=args.model, data=args.data, strip={"png": args.strip, **shown} if shown else None,
+                   provenance=provenance())
     save_json(args.output, results)
     for method, scores in results["methods"].items():
         means = "  ".join(f"{k} {v:.4g}" if v is not None else f"{k} -" for k, v in scores["mean"].items())

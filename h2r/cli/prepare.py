@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from h2r.cli._common import parse_size, progress_bar
 from h2r.sim.nominal import SIGNALS
@@ -25,14 +24,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from h2r.prepare import PrepareConfig, prepare_clips  # pulls in torch: only when the command runs
+    # these pull in torch: imported only when the command runs
+    from h2r.prepare import PrepareConfig, prepare_clips
     from h2r.robots import load_robot
 
     cfg = PrepareConfig(frames=args.frames, height=args.size[0], width=args.size[1], signal=args.signal,
                         heldout_fraction=args.heldout)
-    n = len(list(Path(args.episodes).glob("*.npz")))
-    with progress_bar(n, "prepare", unit="episode") as bar:
-        summary = prepare_clips(args.episodes, args.output, cfg, load_robot, on_episode=lambda _: bar.update(1),
+    with progress_bar(None, "prepare", unit="episode") as bar:
+        def on_episode(_: str, total: int) -> None:
+            bar.total = total
+            bar.update(1)
+
+        summary = prepare_clips(args.episodes, args.output, cfg, load_robot, on_episode=on_episode,
                                 overwrite=args.overwrite)
     print(f"wrote {len(summary['clips'])} clips to {args.output}")
     for item in summary["skipped"]:

@@ -22,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def _table(rows: list[dict]) -> str:
     cells = [[str(r["fingertips"] if c == "fingertips" else r[c]) for c in COLUMNS] for r in rows]
     widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(COLUMNS)]
-    lines = [[c for c in COLUMNS]] + cells
+    lines = [list(COLUMNS)] + cells
     return "\n".join("  ".join(v.ljust(w) for v, w in zip(line, widths)).rstrip() for line in lines)
 
 

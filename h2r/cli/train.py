@@ -54,6 +54,7 @@ def _train(args: argparse.Namespace, out: Path, rank0: bool) -> int:
     import torch
 
     from h2r import training_report as report
+    from h2r.provenance import code_version
     from worldmodel.config import RunConfig, load_run_config, replace
     from worldmodel.train import METRICS_FILE, Callbacks, train
 
@@ -76,7 +77,7 @@ def _train(args: argparse.Namespace, out: Path, rank0: bool) -> int:
         callbacks = Callbacks(on_log=on_log,
                               on_sample=lambda step, gen, target: report.write_sample(out, step, gen, target))
         checkpoint = train(run_cfg, args.data, out, resume=args.resume, callbacks=callbacks,
-                           code_version=report.code_version())
+                           code_version=code_version())
     if rank0:
         if (out / METRICS_FILE).is_file():
             report.write_loss_curve(out / METRICS_FILE, out / "loss_curve.png")

@@ -15,6 +15,7 @@ import numpy as np
 from h2r.errors import H2RError
 from h2r.formats.video import write_mp4
 from h2r.io import atomic_dir, load_npz, save_json, save_npz
+from h2r.provenance import provenance
 from h2r.robots import load_robot
 from h2r.sim.episode import EpisodeConfig, generate_episode
 
@@ -77,5 +78,6 @@ def generate_dataset(out_dir: str | os.PathLike, n_episodes: int, robot_name: st
                     if on_episode:
                         on_episode(results[-1])
         results.sort(key=lambda r: r["name"])
-        save_json(out / INDEX_FILE, {"robot": robot_name, "seed": seed, "config": asdict(cfg), "episodes": results})
+        save_json(out / INDEX_FILE, {"robot": robot_name, "seed": seed, "config": asdict(cfg), "episodes": results,
+                                     "provenance": provenance()})
     return results

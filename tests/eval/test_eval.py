@@ -95,6 +95,7 @@ def test_h2r_eval_scores_a_checkpoint_and_writes_json_and_strip(tmp_path, capsys
                  "--strip", str(strip), "-o", str(out)]) == 0
     result = json.loads(out.read_text())
     assert result["frames"] == 4 and result["clips"] == 2
+    assert result["provenance"]["packages"]["torch"] == torch.__version__
     motion = result["moving_fraction"]
     assert motion["clip_002"] > motion["clip_001"]  # the strip shows the clip with more moving-object pixels
     assert result["strip"]["clip"] == "clip_002"

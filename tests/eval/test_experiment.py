@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from importlib import metadata
 from pathlib import Path
 
 import pytest
@@ -29,10 +30,11 @@ def test_quick_experiment_writes_the_report(tmp_path):
                   "--logit-mean 8 --logit-std 0 -o", "trained at noise level 1 only, 1-step sampling |"):
         assert label in text
     assert "h2r prepare" in text and "--signal logged" in text and "Machine:" in text
+    assert f"with mujoco {metadata.version('mujoco')}, " in text  # which simulator made the episodes
     strips = sorted(p.name for p in (out / "results").glob("strip_*.png"))
     assert len(strips) == 11
     data = json.loads((out / "results" / "experiment.json").read_text())
-    runs = {r for r in data["train_s"]}
+    runs = set(data["train_s"])
     assert len(runs) == 8  # logged mesh_depth trained once, tested on logged and nominal clips
     psnr = data["results"]["default"]["0"]["methods"]["model"]["mean"]["psnr"]
     assert 0 < psnr < 100
@@ -47,10 +49,14 @@ def test_quick_experiment_writes_the_report(tmp_path):
     assert data["reproduced"]["nominal_mesh_depth_s0"]["identical"]  # retrained from scratch, same weights
     assert "## Reproducibility" in text and "`nominal_mesh_depth_s0`: weights bit-identical" in text
 
+    controls = sorted((tmp_path / "work" / "controls").iterdir())
+    assert [p.name for p in controls] == ["blur_0.5_1_2.json", "test_blur_0.5_1_2.json"]
+    stamps = [p.stat().st_mtime_ns for p in controls]
     again = subprocess.run([sys.executable, str(REPO / "benchmarks" / "experiment.py"), "--quick", "--work",
                             str(tmp_path / "work"), "--out", str(tmp_path / "again"), "--report-only", "--threads", "1"],
                            check=True, cwd=REPO, capture_output=True, text=True)
     assert "not run" not in again.stdout  # everything was done: the report is rebuilt from the runs
+    assert [p.stat().st_mtime_ns for p in controls] == stamps  # the controls are read back, not recomputed
     assert (tmp_path / "again" / "results.md").read_text().split("Machine:")[1].split("\n", 1)[1] == \
         text.split("Machine:")[1].split("\n", 1)[1]
 

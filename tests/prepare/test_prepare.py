@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 import json
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from h2r.cli import main
-from h2r.io import save_npz
 from h2r.conditioning import state_vector
+from h2r.io import save_npz
 from h2r.prepare import PrepareConfig, prepare_clips
 from h2r.robots import load_robot
 from h2r.sim.episode import EpisodeConfig, generate_episode
@@ -37,6 +38,7 @@ def test_clips_per_camera_and_window(episodes: Path, tmp_path: Path) -> None:
                                                       for cam in ("fixed", "moving")]
     assert summary["skipped"] == [{"episode": "episode_000001", "frames": F - 2, "reason": f"shorter than --frames {F}"}]
     assert json.loads((tmp_path / "summary.json").read_text()) == summary
+    assert summary["provenance"]["packages"]["moderngl"] == metadata.version("moderngl")  # what rendered the clips
     ep = np.load(episodes / "episode_000000.npz")
     fixed, moving = (load_clip(tmp_path / f"episode_000000_{cam}_{F:05d}.npz") for cam in ("fixed", "moving"))
     for clip in (fixed, moving):
@@ -92,7 +94,7 @@ def test_a_stopped_run_leaves_nothing_and_a_full_folder_needs_overwrite(episodes
                                                                          capsys) -> None:
     out = tmp_path / "clips"
 
-    def stop(_: str) -> None:  # after the first episode's clips are written
+    def stop(_: str, __: int) -> None:  # after the first episode's clips are written
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):

@@ -7,11 +7,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from retarget.hand_frame import palm_poses
 from retarget.placement import pose_from_xyz_rpy
 from retarget.retargeter import Retargeter
 from retarget.spec import RetargetConfig
 from retarget.synthetic import keypoints_from_robot
-from retarget.hand_frame import palm_poses
 from retarget.targets import hand_targets
 
 EPS = 1e-6

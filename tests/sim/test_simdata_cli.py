@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from importlib import metadata
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,8 @@ def test_simdata_writes_episodes_in_parallel(tmp_path: Path) -> None:
     assert main([*args, "--workers", "2"]) == 0
     index = json.loads((out / "episodes.json").read_text())
     assert [e["name"] for e in index["episodes"]] == ["episode_000000", "episode_000001"]
+    assert index["provenance"]["packages"]["mujoco"] == metadata.version("mujoco")  # what made the episodes
+    assert index["provenance"]["code"].startswith("h2r ")
     assert all((out / f"episode_00000{i}.mp4").stat().st_size > 0 for i in range(2))
     on_disk = load_episode(out / "episode_000001.npz")
     in_process = generate_episode(load_robot("panda_gripper"), 7, 1, EpisodeConfig(n_frames=6, height=24, width=32))

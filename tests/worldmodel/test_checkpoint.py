@@ -37,6 +37,7 @@ def test_round_trip_gives_identical_outputs(tmp_path):
     save_checkpoint(tmp_path / "ckpt", model, TrainConfig(steps=3), 3, "test-version")
     meta = json.loads((tmp_path / "ckpt" / "config.json").read_text())
     assert meta["layout"] == "mesh_depth" and meta["code_version"] == "test-version" and meta["step"] == 3
+    assert meta["versions"]["torch"] == torch.__version__
     assert not any(p.suffix in (".pt", ".pth", ".bin", ".pkl") for p in (tmp_path / "ckpt").iterdir())
     loaded = load_checkpoint(tmp_path / "ckpt")
     z, cond, sigma = torch.randn(1, 3, 4, 16, 16), torch.randn(1, 12, 4, 16, 16), torch.tensor([0.3])
