@@ -264,14 +264,14 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
                     runner, run, work, "test_clips_nominal", "test_clips_logged", seed,
                     work / "eval_test" / f"{v.name}_s{seed}.json", v.eval_options())) is not None:
                 test_results.setdefault(v.name, {})[seed] = evaluation
-    controls = {} if only else {prefix: _controls(work, prefix) for prefix in ("", "test_")}
+    controls = {} if only else {prefix: controls_of(work, prefix) for prefix in ("", "test_")}
     indexes = {prefix: work / f"{prefix}episodes" / INDEX_FILE for prefix, *_ in datasets}
     provenance = {prefix: json.loads(f.read_text()).get("provenance") for prefix, f in indexes.items() if f.is_file()}
     return {"results": results, "test_results": test_results, "train_s": train_s, "reproduced": reproduced,
             "controls": controls, "data_provenance": provenance}
 
 
-def _controls(work: Path, prefix: str) -> dict:
+def controls_of(work: Path, prefix: str) -> dict:
     """The baselines and blurred-static controls on the held-out clips of ``work/{prefix}clips_nominal``,
     computed once and kept in ``work/controls`` (they need no model and are deterministic)."""
     out = work / "controls" / f"{prefix}blur_{'_'.join(f'{sigma:g}' for sigma in BLUR_PX)}.json"
@@ -380,24 +380,32 @@ CLAIMS = (
 )
 
 
+def judge(results: dict, seed: int, claim: tuple) -> dict | None:
+    """A claim's paired difference (``paired_difference``) with its ``verdict``, judged on the interval over
+    episodes: "yes", "no" or "not resolved"; None when one of its evaluations is missing."""
+    _, (va, ma), (vb, mb), key, margin = claim
+    if seed not in results.get(va, {}) or seed not in results.get(vb, {}):
+        return None
+    d = paired_difference(results[va][seed]["methods"][ma]["clips"], results[vb][seed]["methods"][mb]["clips"], key)
+    low, high = d["episodes_ci"]
+    return d | {"verdict": "yes" if low > margin else "no" if high < margin else "not resolved"}
+
+
 def claim_lines(results: dict, seed: int, claims: tuple = CLAIMS) -> list[str]:
     """A markdown table: each claim's paired per-clip difference, its 95% intervals over clips and over
     episodes, and whether it holds (judged on the interval over episodes)."""
     lines = ["| claim | difference | 95% CI over clips | 95% CI over episodes | clips (episodes) | holds |",
              "|---|---|---|---|---|---|"]
-    for text, (va, ma), (vb, mb), key, margin in claims:
-        if seed not in results.get(va, {}) or seed not in results.get(vb, {}):
+    for claim in claims:
+        text, d = claim[0], judge(results, seed, claim)
+        if d is None:
             lines.append(f"| {text} | not run yet | – | – | – | – |")
-            continue
-        a, b = results[va][seed]["methods"][ma]["clips"], results[vb][seed]["methods"][mb]["clips"]
-        d = paired_difference(a, b, key)
-        if not d["clips"]:
+        elif not d["clips"]:
             lines.append(f"| {text} | no clip has both values | – | – | 0 | – |")
-            continue
-        low, high = d["episodes_ci"]
-        verdict = "yes" if low > margin else "no" if high < margin else "not resolved"
-        intervals = " | ".join(f"{lo:+.2f} to {hi:+.2f}" for lo, hi in (d["clips_ci"], d["episodes_ci"]))
-        lines.append(f"| {text} | {d['mean']:+.2f} | {intervals} | {d['clips']} ({d['episodes']}) | {verdict} |")
+        else:
+            intervals = " | ".join(f"{lo:+.2f} to {hi:+.2f}" for lo, hi in (d["clips_ci"], d["episodes_ci"]))
+            lines.append(f"| {text} | {d['mean']:+.2f} | {intervals} | {d['clips']} ({d['episodes']}) | "
+                         f"{d['verdict']} |")
     return lines
 
 
@@ -520,8 +528,21 @@ def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: s
     lines += [metric_row(v.title(scale.steps), [r["methods"]["model"] for r in test_results[v.name].values()], metrics)
               for v in done]
     lines += [metric_row(f"{method} baseline", [first["methods"][method]], metrics) for method in BASELINES]
-    claims = tuple(c for c in CLAIMS if c[3] == "psnr_moving" and {c[1][0], c[2][0]} <= set(TEST_VARIANTS))
-    return lines + ["", *claim_lines(test_results, seed, claims), ""]
+    return lines + ["", *claim_lines(test_results, seed, extra_set_claims()), ""]
+
+
+def blur_claims(steps: int) -> tuple:
+    """The claims against the blurred-static control (its results go in as the variant "control")."""
+    bar = f"static blurred {BLUR_CLAIM_PX:g} px"
+    return ((f"blurring the static frame by {BLUR_CLAIM_PX:g} px beats it on moving-object pixels", ("control", bar),
+             ("control", "static"), "psnr_moving", 0.0),
+            *((f"{BY_NAME[n].title(steps)} beats the {bar} frame on moving-object pixels", (n, "model"),
+               ("control", bar), "psnr_moving", 0.0) for n in CHECKED))
+
+
+def extra_set_claims() -> tuple:
+    """The claims the extra held-out episodes can check: moving-object PSNR among TEST_VARIANTS."""
+    return tuple(c for c in CLAIMS if c[3] == "psnr_moving" and {c[1][0], c[2][0]} <= set(TEST_VARIANTS))
 
 
 def metric_check_section(run: dict, seed: int, scale: Scale) -> list[str]:
@@ -557,13 +578,9 @@ def metric_check_section(run: dict, seed: int, scale: Scale) -> list[str]:
                 cells.append(f"{d['mean']:+.2f} ({d['episodes_ci'][0]:+.2f} to {d['episodes_ci'][1]:+.2f})"
                              if d["clips"] else "no clip has motion")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    bar = f"static blurred {BLUR_CLAIM_PX:g} px"
-    claims = ((f"blurring the static frame by {BLUR_CLAIM_PX:g} px beats it on moving-object pixels", ("control", bar),
-               ("control", "static"), "psnr_moving", 0.0),
-              *((f"{BY_NAME[n].title(scale.steps)} beats the {bar} frame on moving-object pixels", (n, "model"),
-                 ("control", bar), "psnr_moving", 0.0) for n in CHECKED))
     for name, results, control in sets:
-        lines += ["", f"Claims on the {name}:", "", *claim_lines(results | {"control": {seed: control}}, seed, claims)]
+        lines += ["", f"Claims on the {name}:", "",
+                  *claim_lines(results | {"control": {seed: control}}, seed, blur_claims(scale.steps))]
     return lines + [""]
 
 

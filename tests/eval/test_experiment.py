@@ -72,6 +72,16 @@ def test_quick_experiment_writes_the_report(tmp_path):
     assert "--steps 30 " in card and "runs/nominal_mesh_depth_s0_30steps" in card
     assert "On 1 more held-out episodes" in card
 
+    subprocess.run([sys.executable, str(REPO / "benchmarks" / "rerun_check.py"), "--work", str(tmp_path / "work"),
+                    "--committed", str(out / "results" / "experiment.json"), "-o", str(tmp_path / "rerun.json")],
+                   check=True, cwd=REPO, capture_output=True)
+    rerun = json.loads((tmp_path / "rerun.json").read_text())  # the same evaluations: the same numbers
+    assert len(rerun["means"]) == 3 * (len(data["results"]) + len(data["test_results"]))
+    assert all(row["then"] == row["now"] for row in rerun["means"])
+    psnr_claims = [row for row in rerun["claims"] if row["metric"] == "psnr"]  # (no quick clip has motion)
+    assert len(psnr_claims) >= 4 and all(row["then"] == row["now"] for row in psnr_claims)
+    assert rerun["rerun_data_provenance"][""]["packages"]["mujoco"] == metadata.version("mujoco")
+
 
 def test_claim_intervals_resample_whole_episodes():
     """Clips of one episode move together: the episode interval spans the two episodes' means, the clip one not."""
