@@ -81,10 +81,12 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0, help="training seed of the evaluations (default 0)")
     p.add_argument("-o", "--output", type=Path, default=ex.REPO / "benchmarks" / "results" / "experiment_rerun.json")
     args = p.parse_args()
+    if not args.committed.is_file():
+        p.error(f"{args.committed}: no such file; give the committed experiment.json with --committed")
     result = compare(committed_results(args.committed), rerun_results(args.work, args.seed), args.seed)
     if not result["means"]:
-        raise SystemExit(f"rerun_check: no evaluation in {args.work} matches one in {args.committed}; remake some "
-                         "with the commands of docs/results.md")
+        p.error(f"no evaluation in {args.work} matches one in {args.committed}; remake some with the commands of "
+                "docs/results.md")
     print(f"{'set':24s} {'variant':24s} {'method':10s} {'PSNR then/now':>16s} {'SSIM then/now':>14s} "
           f"{'moving PSNR then/now':>21s}")
     for row in result["means"]:
