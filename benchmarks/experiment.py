@@ -265,10 +265,15 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
                     work / "eval_test" / f"{v.name}_s{seed}.json", v.eval_options())) is not None:
                 test_results.setdefault(v.name, {})[seed] = evaluation
     controls = {} if only else {prefix: controls_of(work, prefix) for prefix in ("", "test_")}
-    indexes = {prefix: work / f"{prefix}episodes" / INDEX_FILE for prefix, *_ in datasets}
-    provenance = {prefix: json.loads(f.read_text()).get("provenance") for prefix, f in indexes.items() if f.is_file()}
     return {"results": results, "test_results": test_results, "train_s": train_s, "reproduced": reproduced,
-            "controls": controls, "data_provenance": provenance}
+            "controls": controls, "data_provenance": data_provenance(work)}
+
+
+def data_provenance(work: Path) -> dict:
+    """What made the episodes of each data set in ``work`` (``provenance`` of its index; None when it predates it),
+    keyed by the set's prefix ("" or "test_")."""
+    indexes = {prefix: work / f"{prefix}episodes" / INDEX_FILE for prefix in ("", "test_")}
+    return {prefix: json.loads(f.read_text()).get("provenance") for prefix, f in indexes.items() if f.is_file()}
 
 
 def controls_of(work: Path, prefix: str) -> dict:

@@ -20,7 +20,6 @@ from pathlib import Path
 import experiment as ex
 
 from h2r.io import save_json
-from h2r.sim.dataset import INDEX_FILE
 
 SETS = (("original split", "", "results", "eval"), ("extra held-out episodes", "test_", "test_results", "eval_test"))
 
@@ -97,10 +96,8 @@ def main() -> None:
     print()
     for row in result["claims"]:
         print(f"[{row['set']}] {row['claim']}\n    then {_diff(row['then'])}\n    now  {_diff(row['now'])}")
-    provenance = {prefix: json.loads(f.read_text()).get("provenance") for _, prefix, _, _ in SETS
-                  if (f := args.work / f"{prefix}episodes" / INDEX_FILE).is_file()}
     save_json(args.output, {"committed": str(args.committed), "seed": args.seed,
-                            "rerun_data_provenance": provenance, **result})
+                            "rerun_data_provenance": ex.data_provenance(args.work), **result})
     print(f"wrote {args.output}")
 
 
