@@ -385,6 +385,10 @@ CLAIMS = (
 )
 
 
+# the claims the extra held-out episodes can check: moving-object PSNR among TEST_VARIANTS
+EXTRA_SET_CLAIMS = tuple(c for c in CLAIMS if c[3] == "psnr_moving" and {c[1][0], c[2][0]} <= set(TEST_VARIANTS))
+
+
 def judge(results: dict, seed: int, claim: tuple) -> dict | None:
     """A claim's paired difference (``paired_difference``) with its ``verdict``, judged on the interval over
     episodes: "yes", "no" or "not resolved"; None when one of its evaluations is missing."""
@@ -533,7 +537,7 @@ def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: s
     lines += [metric_row(v.title(scale.steps), [r["methods"]["model"] for r in test_results[v.name].values()], metrics)
               for v in done]
     lines += [metric_row(f"{method} baseline", [first["methods"][method]], metrics) for method in BASELINES]
-    return lines + ["", *claim_lines(test_results, seed, extra_set_claims()), ""]
+    return lines + ["", *claim_lines(test_results, seed, EXTRA_SET_CLAIMS), ""]
 
 
 def blur_claims(steps: int) -> tuple:
@@ -543,11 +547,6 @@ def blur_claims(steps: int) -> tuple:
              ("control", "static"), "psnr_moving", 0.0),
             *((f"{BY_NAME[n].title(steps)} beats the {bar} frame on moving-object pixels", (n, "model"),
                ("control", bar), "psnr_moving", 0.0) for n in CHECKED))
-
-
-def extra_set_claims() -> tuple:
-    """The claims the extra held-out episodes can check: moving-object PSNR among TEST_VARIANTS."""
-    return tuple(c for c in CLAIMS if c[3] == "psnr_moving" and {c[1][0], c[2][0]} <= set(TEST_VARIANTS))
 
 
 def metric_check_section(run: dict, seed: int, scale: Scale) -> list[str]:
@@ -583,9 +582,9 @@ def metric_check_section(run: dict, seed: int, scale: Scale) -> list[str]:
                 cells.append(f"{d['mean']:+.2f} ({d['episodes_ci'][0]:+.2f} to {d['episodes_ci'][1]:+.2f})"
                              if d["clips"] else "no clip has motion")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    claims = blur_claims(scale.steps)
     for name, results, control in sets:
-        lines += ["", f"Claims on the {name}:", "",
-                  *claim_lines(results | {"control": {seed: control}}, seed, blur_claims(scale.steps))]
+        lines += ["", f"Claims on the {name}:", "", *claim_lines(results | {"control": {seed: control}}, seed, claims)]
     return lines + [""]
 
 

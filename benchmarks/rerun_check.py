@@ -25,11 +25,11 @@ SETS = (("original split", "", "results", "eval"), ("extra held-out episodes", "
 
 
 def committed_results(path: Path) -> dict:
-    """``{results, test_results, controls}`` of a committed experiment.json, seeds as ints."""
+    """``{results, test_results, controls, steps}`` of a committed experiment.json, seeds as ints."""
     data = json.loads(path.read_text())
     out = {key: {v: {int(s): r for s, r in seeds.items()} for v, seeds in data[key].items()}
            for key in ("results", "test_results")}
-    return out | {"controls": data.get("controls", {})}
+    return out | {"controls": data.get("controls", {}), "steps": data["scale"]["steps"]}
 
 
 def rerun_results(work: Path, seed: int) -> dict:
@@ -48,16 +48,16 @@ def _means(evaluation: dict, method: str) -> dict:
 
 
 def compare(then: dict, now: dict, seed: int) -> dict:
-    """Means and claims present in both runs, side by side."""
+    """Means and claims present in both runs, side by side (claim titles name the committed run's steps)."""
     means, claims = [], []
+    blur = ex.blur_claims(then["steps"])
     for name, prefix, key, _ in SETS:
         for variant in sorted(set(then[key]) & set(now[key])):
             a, b = then[key][variant][seed], now[key][variant][seed]
-            methods = ("model", *ex.BASELINES)
             means += [{"set": name, "variant": variant, "method": m, "then": _means(a, m), "now": _means(b, m),
-                       "clips_with_motion": [a["clips_with_motion"], b["clips_with_motion"]]} for m in methods]
-        extra = key == "test_results"
-        rules = (ex.extra_set_claims() if extra else ex.CLAIMS) + ex.blur_claims(ex.FULL.steps)
+                       "clips_with_motion": [a["clips_with_motion"], b["clips_with_motion"]]}
+                      for m in ("model", *ex.BASELINES)]
+        rules = (ex.EXTRA_SET_CLAIMS if key == "test_results" else ex.CLAIMS) + blur
         pair = [run[key] | ({"control": {seed: run["controls"][prefix]}} if prefix in run["controls"] else {})
                 for run in (then, now)]
         for claim in rules:
