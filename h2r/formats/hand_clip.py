@@ -111,6 +111,11 @@ def load_hand_clip(path: str | os.PathLike) -> HandClip:
 
 def save_hand_clip(path: str | os.PathLike, clip: HandClip) -> None:
     """Write ``clip`` atomically as a compressed ``.npz`` (depth as uint16 millimetres)."""
+    save_npz(path, hand_clip_arrays(clip))
+
+
+def hand_clip_arrays(clip: HandClip) -> dict[str, Any]:
+    """The arrays of ``clip`` under their on-disk names (depth as uint16 millimetres)."""
     arrays: dict[str, Any] = {
         "keypoints": clip.keypoints,
         "fps": np.float64(clip.fps),
@@ -126,7 +131,7 @@ def save_hand_clip(path: str | os.PathLike, clip: HandClip) -> None:
         arrays["depth_mm"] = depth_to_mm(clip.depth)
     if clip.hand_mask is not None:
         arrays["hand_mask"] = clip.hand_mask
-    save_npz(path, arrays)
+    return arrays
 
 
 def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
