@@ -39,6 +39,20 @@ def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
         raise H2RError(f"{path}: not a readable .npz file ({exc})") from None
 
 
+def check_writable(path: str | os.PathLike) -> None:
+    """Fail early (before any work) when ``path`` cannot be created: a file where a folder of its path should
+    be, or a folder this process may not write. ``path`` itself may exist (replacing it is checked elsewhere)."""
+    path = Path(path)
+    ancestor = path.parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise H2RError(f"{path}: cannot be written, {ancestor} is a file, not a folder; choose another output")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise H2RError(f"{path}: cannot be written, folder {ancestor} is not writable; check its permissions "
+                       "or choose another output")
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from h2r.cli._common import progress_bar
+from h2r.cli._common import positive_int, progress_bar
 from h2r.cli.convert import add_conversion_options, conversion_config
 
 
@@ -21,7 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--engine", choices=("local", "ray"), default="local",
                    help="local process pool (default) or a Ray cluster")
     p.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
-    p.add_argument("--workers", type=int, default=1, help="parallel clips (local processes or Ray CPUs; default 1)")
+    p.add_argument("--workers", type=positive_int, default=1, help="parallel clips (local processes or Ray CPUs; default 1)")
     add_conversion_options(p)
     p.set_defaults(func=run)
 

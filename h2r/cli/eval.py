@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from h2r.cli._common import progress_bar
+from h2r.cli._common import nonnegative_int, positive_int, progress_bar
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -17,8 +17,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     source.add_argument("--baselines-only", action="store_true", help="score only the model-free baselines")
     p.add_argument("--data", required=True, metavar="CLIPS_DIR", help="clips folder (from `h2r prepare`)")
     p.add_argument("--split", choices=("heldout", "train"), default="heldout", help="clips to score (default heldout)")
-    p.add_argument("--steps", type=int, help="sampling steps (default: the model's own)")
-    p.add_argument("--seed", type=int, default=0, help="noise seed, the same for every clip (default 0)")
+    p.add_argument("--steps", type=positive_int, help="sampling steps (default: the model's own)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed, the same for every clip (default 0)")
     p.add_argument("--mask-data", metavar="CLIPS_DIR", help="clips of the same episodes (e.g. --signal logged) whose "
                    "rendered robot is excluded from the moving-object mask (default: the evaluated clips' own)")
     p.add_argument("--strip", metavar="PNG", help="also write a frame strip of the clip with the most moving-object "
@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     import cv2
     import numpy as np
 
-    from h2r.io import atomic_file, save_json
+    from h2r.io import atomic_file, check_writable, save_json
     from h2r.provenance import provenance
     from worldmodel.checkpoint import load_checkpoint
     from worldmodel.data import ClipDataset
@@ -39,6 +39,9 @@ def run(args: argparse.Namespace) -> int:
     from worldmodel.layouts import LAYOUTS
     from worldmodel.metrics import load_lpips
 
+    for output in (args.output, args.strip):
+        if output:
+            check_writable(output)
     model = None if args.baselines_only else load_checkpoint(args.model)
     n = len(ClipDataset(args.data, args.split, LAYOUTS["mesh"]))
     shown: dict = {}  # the clip with the most moving-object pixels so far: name, count, strip

@@ -24,6 +24,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from h2r.export_lerobot import export_lerobot
+    from h2r.io import check_writable
+
+    check_writable(args.output)
 
     summary = export_lerobot(args.out_dir, args.output, overwrite=args.overwrite)
     if args.json:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from h2r.cli._common import finite_float, nonnegative_int, positive_int
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("generate", help="generate a robot video from a streams bundle with a world model",
@@ -13,9 +15,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("streams", metavar="STREAMS_DIR", help="streams bundle (from `h2r render`)")
     p.add_argument("--model", required=True, metavar="CKPT", help="checkpoint folder or training run folder")
     p.add_argument("-o", "--output", required=True, metavar="VIDEO.mp4", help="output video")
-    p.add_argument("--steps", type=int, help="sampling steps (default: the model's own)")
-    p.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
-    p.add_argument("--guidance", type=float, default=1.0, help="classifier-free guidance scale (default 1: off)")
+    p.add_argument("--steps", type=positive_int, help="sampling steps (default: the model's own)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed (default 0)")
+    p.add_argument("--guidance", type=finite_float, default=1.0, help="classifier-free guidance scale (default 1: off)")
     p.set_defaults(func=run)
 
 
@@ -26,8 +28,10 @@ def run(args: argparse.Namespace) -> int:
     from h2r.images import resize_frames
     from render.depth import encode_depth
     from worldmodel.checkpoint import load_checkpoint
+    from h2r.io import check_writable
     from worldmodel.sample import generate
 
+    check_writable(args.output)
     bundle = load_streams(args.streams)
     model = load_checkpoint(args.model)
     if model.layout.uses_state:

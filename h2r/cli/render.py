@@ -28,7 +28,10 @@ def run(args: argparse.Namespace) -> int:
     from h2r.formats.trajectory import load_trajectory
     from h2r.render_bundle import render_bundle
 
+    from h2r.io import check_writable
+
     check_output(args.output, args.overwrite)
+    check_writable(args.output)
     trajectory = load_trajectory(args.trajectory)
     clip = load_hand_clip(args.clip)
     with progress_bar(len(trajectory.q), "render", unit="frame") as bar:

@@ -36,25 +36,37 @@ def base_pose(text: str | None) -> np.ndarray | None:
     if text is None:
         return None
     try:
-        values = [float(v) for v in text.replace(",", " ").split()]
+        values = np.array([float(v) for v in text.replace(",", " ").split()])
     except ValueError:
         raise H2RError(f"--base-pose {text!r}: not a list of numbers") from None
+    if not np.isfinite(values).all():
+        raise H2RError(f"--base-pose {text!r}: every number must be finite (no nan or inf)")
     if len(values) == 6:
-        return pose_from_xyz_rpy(np.array(values))
-    if len(values) == 16:
-        return np.array(values, dtype=float).reshape(4, 4)
-    raise H2RError(f"--base-pose takes 6 numbers (x y z roll pitch yaw) or 16 (a 4x4), got {len(values)}")
+        return pose_from_xyz_rpy(values)
+    if len(values) != 16:
+        raise H2RError(f"--base-pose takes 6 numbers (x y z roll pitch yaw) or 16 (a 4x4), got {len(values)}")
+    pose = values.reshape(4, 4)
+    R = pose[:3, :3]
+    if not np.allclose(pose[3], (0, 0, 0, 1)) or not np.allclose(R @ R.T, np.eye(3), atol=1e-6) \
+            or np.linalg.det(R) <= 0:
+        raise H2RError(f"--base-pose {text!r}: 16 numbers must be a rigid 4x4 transform (a rotation, a translation "
+                       "and last row 0 0 0 1)")
+    return pose
 
 
 def run(args: argparse.Namespace) -> int:
     from h2r.formats.hand_clip import load_hand_clip
     from h2r.formats.trajectory import save_trajectory
+    from h2r.io import check_writable
     from h2r.retargeting import retarget_clip
     from h2r.robots import load_robot
 
     if args.preview and not args.preview.lower().endswith((".png", ".mp4")):
         raise H2RError(f"{args.preview}: preview must be a .png or .mp4 file")
     T_cam_base = base_pose(args.base_pose)
+    for output in (args.output, args.report, args.preview):
+        if output:
+            check_writable(output)
     clip = load_hand_clip(args.clip)
     trajectory, result = retarget_clip(clip, args.robot, mode=args.mode, T_cam_base=T_cam_base)
     save_trajectory(args.output, trajectory, result.report, args.report)

@@ -7,7 +7,14 @@ import contextlib
 import os
 from pathlib import Path
 
-from h2r.cli._common import progress_bar
+from h2r.cli._common import (
+    finite_float,
+    nonnegative_float,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+    progress_bar,
+)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -20,29 +27,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--config", default="tiny", help="preset (tiny, wan14b) or a YAML/JSON file (default tiny)")
     p.add_argument("-o", "--output", required=True, metavar="RUN_DIR", help="run folder")
     p.add_argument("--resume", action="store_true", help="continue RUN_DIR from its last checkpoint")
-    p.add_argument("--steps", type=int, help="training steps (tiny default: 1000, 30-60 min on 2 cores)")
+    p.add_argument("--steps", type=positive_int, help="training steps (tiny default: 1000, 30-60 min on 2 cores)")
     p.add_argument("--layout", choices=("mesh", "mesh_depth", "state"), help="conditioning layout (default mesh_depth)")
-    p.add_argument("--batch-size", type=int, help="clips per step and process")
-    p.add_argument("--lr", type=float, help="peak learning rate")
-    p.add_argument("--seed", type=int, help="seed of data order, noise and initialisation")
-    p.add_argument("--moving-weight", type=float, metavar="W",
+    p.add_argument("--batch-size", type=positive_int, help="clips per step and process")
+    p.add_argument("--lr", type=positive_float, help="peak learning rate")
+    p.add_argument("--seed", type=nonnegative_int, help="seed of data order, noise and initialisation")
+    p.add_argument("--moving-weight", type=positive_float, metavar="W",
                    help="loss weight of moving-object pixels, where the target differs from the static frame "
                         "outside the rendered robot (default 1: every pixel alike)")
-    p.add_argument("--logit-mean", type=float, metavar="M",
+    p.add_argument("--logit-mean", type=finite_float, metavar="M",
                    help="mean of the logit-normal training noise levels (default 0; large M trains only near pure "
                         "noise, i.e. a regression to the mean video)")
-    p.add_argument("--logit-std", type=float, metavar="S", help="its standard deviation (default 1)")
-    p.add_argument("--ckpt-every", type=int, help="steps between checkpoints")
-    p.add_argument("--threads", type=int, help="CPU threads for torch (default: torch's choice; on a CPU shared with other jobs "
+    p.add_argument("--logit-std", type=nonnegative_float, metavar="S", help="its standard deviation (default 1)")
+    p.add_argument("--ckpt-every", type=positive_int, help="steps between checkpoints")
+    p.add_argument("--threads", type=positive_int, help="CPU threads for torch (default: torch's choice; on a CPU shared with other jobs "
                         "1 is often several times faster)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from h2r.errors import H2RError
-    from h2r.io import one_writer
+    from h2r.io import check_writable, one_writer
 
     out = Path(args.output)
+    check_writable(out)
     rank0 = int(os.environ.get("RANK", "0")) == 0  # under torchrun, rank 0 checks, records and holds the lock
     with one_writer(out, "a training run") if rank0 else contextlib.nullcontext():
         if rank0 and not args.resume and out.is_dir() and any(out.iterdir()):
