@@ -14,7 +14,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from h2r.formats.hand_clip import HandClip
+from h2r.formats.hand_clip import HandClip, check_hand_geometry
 from h2r.formats.trajectory import Trajectory
 from h2r.robots import Robot, load_robot
 from retarget.errors import RetargetError
@@ -74,7 +74,8 @@ def clip_table(clip: HandClip) -> tuple[np.ndarray, float | None, str]:
 
 def retarget_clip(clip: HandClip, robot_name: str, mode: str = "trajectory", T_cam_base: np.ndarray | None = None,
                   config: RetargetConfig | None = None) -> tuple[Trajectory, RetargetResult]:
-    """Retarget a hand clip onto a registered robot (or a robot YAML file)."""
+    """Retarget a hand clip onto a registered robot (or a robot YAML file); a degenerate hand is refused first."""
+    check_hand_geometry(clip)
     robot = load_robot(robot_name)
     retargeter = retargeter_for(robot_name, config)
     up_cam, table_height_m, placement = clip_table(clip)

@@ -22,12 +22,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from h2r.datasets.detect import FORMATS, load_hand_data
-    from h2r.formats.hand_clip import save_hand_clip
+    from h2r.formats.hand_clip import check_hand_geometry, save_hand_clip
     from h2r.io import check_writable
 
     if args.output:
         check_writable(args.output)
     kind, clip = load_hand_data(args.input, depth_dir=args.depth, side=args.side)
+    check_hand_geometry(clip, args.input)
     if args.output:
         save_hand_clip(args.output, clip)
     summary = {"input": args.input, "format": kind, "frames": clip.num_frames,

@@ -31,6 +31,9 @@ NUM_KEYPOINTS = 21
 SIDES = ("right", "left")
 MAX_KEYPOINT_DISTANCE_M = 5.0  # farther than this from the camera: almost surely millimetres
 MAX_DEPTH_MM = np.iinfo(np.uint16).max
+WRIST, INDEX_MCP, MIDDLE_MCP, LITTLE_MCP = 0, 5, 9, 17
+MIN_PALM_LENGTH_M = 0.02  # wrist to middle MCP; an adult palm is some 0.09 m long
+MIN_PALM_WIDTH_M = 0.01  # index to little MCP; some 0.04 m
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,7 +161,40 @@ def _keypoints(keypoints: Any) -> np.ndarray:
     if np.abs(seen).max() > MAX_KEYPOINT_DISTANCE_M:
         raise H2RError(f"keypoint coordinates reach {np.abs(seen).max():.1f}, beyond "
                        f"{MAX_KEYPOINT_DISTANCE_M:g} m; they look like millimetres, divide by 1000")
+    behind = np.nonzero((keypoints[..., 2] <= 0).any(axis=1))[0]  # NaN compares False: unseen points pass
+    if behind.size:
+        raise H2RError(f"keypoints at or behind the camera (z <= 0) in {behind.size} frames (first: frame "
+                       f"{behind[0]}, z = {np.nanmin(keypoints[behind[0], :, 2]):.3f} m); keypoints are in the "
+                       "OpenCV camera frame (z forward, metres): check the frame and its sign, or mark them NaN")
     return keypoints
+
+
+def check_hand_geometry(clip: HandClip, source: str = "") -> None:
+    """Refuse frames whose palm is degenerate (keypoints collapsed to a point, fingers at the wrist): the palm
+    frame cannot be estimated from them. Checked before retargeting; ``HandClip`` itself allows any points.
+    ``source`` (a file name) prefixes the message."""
+    kp = clip.keypoints
+    length = np.linalg.norm(kp[:, MIDDLE_MCP] - kp[:, WRIST], axis=-1)  # (T,), NaN where unseen
+    width = np.linalg.norm(kp[:, INDEX_MCP] - kp[:, LITTLE_MCP], axis=-1)
+    bad = np.nonzero((length < MIN_PALM_LENGTH_M) | (width < MIN_PALM_WIDTH_M))[0]
+    if bad.size:
+        t = bad[0]
+        raise H2RError(f"{source + ': ' if source else ''}the hand is degenerate in {bad.size} frames (first: frame {t}, wrist to middle MCP "
+                       f"{length[t] * 1000:.1f} mm, index to little MCP {width[t] * 1000:.1f} mm; a palm is some "
+                       "90 x 40 mm): keypoints collapsed or fingers at the wrist; fix them or mark those frames NaN")
+
+
+def require_scene_images(clip: HandClip) -> None:
+    """Refuse, before any work, a clip that `h2r convert` cannot render a scene for: no rgb frames (a
+    keypoints-only clip), or a moving camera without depth."""
+    from h2r.static_context import is_moving
+
+    if clip.rgb is None:
+        raise H2RError("the clip has no rgb frames, which the static scene context is made from; use a clip with "
+                       "rgb (and ideally depth), or `h2r retarget` for the joints alone")
+    if clip.depth is None and is_moving(clip.T_world_cam):
+        raise H2RError("a moving-camera clip needs depth for TSDF fusion of the static scene; "
+                       "add depth (metres) to the clip")
 
 
 def _fps(fps: Any) -> float:
@@ -206,6 +242,10 @@ def _depth(depth: Any, shape: tuple[int, int, int]) -> np.ndarray | None:
     if not np.issubdtype(depth.dtype, np.floating):
         raise H2RError(f"depth must be float metres, got {depth.dtype} (store millimetres as depth_mm uint16)")
     depth = _image(depth.astype(np.float32), "depth", shape, np.float32)
+    if (depth < 0).any():  # NaN compares False: non-finite depth is invalid, stored as 0
+        frame = int(np.nonzero((depth < 0).any(axis=(1, 2)))[0][0])
+        raise H2RError(f"depth has negative values (min {np.nanmin(depth):.3f} m, first in frame {frame}); depth is "
+                       "metres along the camera z axis, 0 = invalid: check its sign or set those pixels to 0")
     return np.where(np.isfinite(depth) & (depth > 0), depth, np.float32(0.0))
 
 
