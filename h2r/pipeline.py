@@ -208,6 +208,8 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
 
     ``sampler`` runs the world model (default: loaded in this process; batch conversion passes one
     that a shared model serves)."""
+    from h2r.overlay import overlay_video
+
     timings: dict[str, float] = {}
     warnings: list[str] = []
 
@@ -241,6 +243,9 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
         writes = [writer.submit(save_streams, tmp / "streams", bundle, overwrite=True)]
         composite = composite_video(bundle)
         writes.append(writer.submit(write_mp4, tmp / "composite.mp4", _display_size(composite), trajectory.fps))
+        progress("overlay", None)
+        overlay = timed("overlay", overlay_video, clip, bundle)
+        writes.append(writer.submit(write_mp4, tmp / "overlay.mp4", _display_size(overlay), trajectory.fps))
         panels = [clip.rgb if clip.rgb is not None else bundle.static_rgb, bundle.robot_rgb, composite]
         generation = None
         if model_path is not None:

@@ -1,0 +1,52 @@
+"""The overlay: the editing approach of Phantom / Masquerade, a model-free robot video that keeps the scene's motion.
+
+Frame by frame the hand (its mask grown by ``HAND_DILATE_PX``) is removed from the human video: its pixels take
+the static context where that is known (a fixed camera: pixels the hand uncovers in some frame, as the clean
+plate of ``render.static`` takes them; a moving camera: pixels the fused scene renders), and OpenCV inpainting
+where not. Everything else, the objects the hand moves included, stays as the human video shows it. The
+rendered robot is drawn over, depth-tested against the edited frame's depth as ``composite_video`` does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from h2r.formats.hand_clip import HandClip
+from h2r.formats.streams import StreamsBundle
+from h2r.images import resize_frames
+from h2r.pipeline import composite_video
+from h2r.static_context import clip_camera, is_moving
+from render.hand_mask import hand_mask_from_keypoints
+from render.static import OpenCVInpainter, dilate
+
+HAND_DILATE_PX = 4  # as the clean plate grows the hand mask
+
+
+def hand_free_frames(clip: HandClip, bundle: StreamsBundle) -> tuple[np.ndarray, np.ndarray]:
+    """The human video without the hand at the bundle's size: ``rgb (T, H, W, 3)`` uint8, ``depth_m (T, H, W)``
+    float32 (0 = unknown)."""
+    T, H, W = bundle.robot_depth.shape
+    hand = clip.hand_mask if clip.hand_mask is not None else hand_mask_from_keypoints(clip.keypoints, clip_camera(clip))
+    hand = dilate(resize_frames(hand.astype(np.uint8), H, W, mode="nearest").astype(bool), HAND_DILATE_PX)
+    rgb = resize_frames(clip.rgb, H, W).copy()
+    depth = (np.zeros((T, H, W), np.float32) if clip.depth is None
+             else resize_frames(clip.depth, H, W, mode="nearest").astype(np.float32))
+    static_rgb = np.broadcast_to(bundle.static_rgb, rgb.shape)
+    static_depth = np.broadcast_to(bundle.scene_depth, depth.shape)
+    known = static_depth > 0 if is_moving(clip.T_world_cam) else np.broadcast_to((~hand).any(axis=0), hand.shape)
+    from_static = hand & known
+    rgb[from_static], depth[from_static] = static_rgb[from_static], static_depth[from_static]
+    inpaint = OpenCVInpainter()
+    for t in np.flatnonzero((hand & ~known).any(axis=(1, 2))):
+        missing = hand[t] & ~known[t]
+        rgb[t] = inpaint(rgb[t], missing)
+        depth[t][missing] = 0.0  # unknown: the robot is drawn there
+    return rgb, depth
+
+
+def overlay_video(clip: HandClip, bundle: StreamsBundle) -> np.ndarray:
+    """(T, H, W, 3) uint8: the rendered robot over the hand-free human video (module docstring)."""
+    rgb, depth = hand_free_frames(clip, bundle)
+    return composite_video(dataclasses.replace(bundle, static_rgb=rgb, scene_depth=depth))

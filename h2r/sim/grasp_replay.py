@@ -1,0 +1,74 @@
+"""Grasp replay: does the retargeted trajectory move the clip's objects where the hand moved them, in physics?
+
+The trajectory is replayed through the robot's own position controller (``h2r.sim.binding``, as in
+``h2r simdata`` and nominalization) in the clip's scene with its objects free, by contact alone (no weld;
+the robot base has no table contacts, as in ``h2r.sim.scene``). The robot starts at ``q[0]`` with the
+objects at their frame-0 poses and settles for ``SETTLE_S``; the target of the step from frame t to t+1 is
+``q[t+1]``; after the last frame the last target is held for ``SETTLE_S`` more, so that an object the
+grasp no longer holds has fallen. The clip succeeds when every object the hand moved
+(``SceneTruth.moved``) then lies within ``SUCCESS_RADIUS_M`` of its last pose in the clip.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from h2r.errors import H2RError
+from h2r.formats.hand_clip import HandClip
+from h2r.formats.scene_truth import SceneTruth
+from h2r.formats.trajectory import Trajectory
+from h2r.robots import Robot, load_robot
+from h2r.sim.binding import RobotBinding, substeps
+from h2r.sim.episode import SETTLE_S
+from h2r.sim.ground_truth import base_in_world, object_qpos_adr, scene_with_robot, set_objects
+from h2r.sim.scene import ROBOT_PREFIX, SCENE_PREFIX, _exclude_base_from_table
+
+SUCCESS_RADIUS_M = 0.03
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """Where the objects the hand moved end up when the robot replays the trajectory."""
+
+    moved: tuple[str, ...]  # the objects the hand moved
+    final_err_m: tuple[float, ...]  # per moved object: its end position's distance from its last clip position
+    success: bool | None  # every moved object within SUCCESS_RADIUS_M; None when the hand moved none
+
+    def to_json(self) -> dict:
+        return {"success": self.success, "moved": list(self.moved),
+                "final_err_m": dict(zip(self.moved, self.final_err_m))}
+
+
+def replay_grasp(clip: HandClip, truth: SceneTruth, trajectory: Trajectory, robot: Robot | None = None
+                 ) -> ReplayResult:
+    """Replay ``trajectory`` in the clip's scene with physics and compare the moved objects' end positions."""
+    robot = robot or load_robot(trajectory.robot)
+    if len(trajectory.q) != truth.num_frames:
+        raise H2RError(f"trajectory has {len(trajectory.q)} frames but the scene truth {truth.num_frames}; "
+                       "retarget this clip")
+    n_sub, timestep_s = substeps(trajectory.fps)
+    spec = scene_with_robot(truth.scene_xml, robot, base_in_world(clip, trajectory))
+    _exclude_base_from_table(spec)
+    spec.option.timestep = timestep_s
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    robot_io = RobotBinding(model, robot, ROBOT_PREFIX)
+    set_objects(data, object_qpos_adr(model, truth.object_names), truth.T_world_object[0])
+    robot_io.set_state(data, trajectory.q[0])
+    settle = round(SETTLE_S / timestep_s)
+    for _ in range(settle):
+        mujoco.mj_step(model, data)
+    for target in trajectory.q[1:]:
+        robot_io.set_targets(model, data, target)
+        for _ in range(n_sub):
+            mujoco.mj_step(model, data)
+    for _ in range(settle):
+        mujoco.mj_step(model, data)
+    moved = np.flatnonzero(truth.moved)
+    end_m = np.array([data.xpos[model.body(SCENE_PREFIX + truth.object_names[k]).id] for k in moved]).reshape(-1, 3)
+    err_m = np.linalg.norm(end_m - truth.T_world_object[-1, moved, :3, 3], axis=-1)
+    return ReplayResult(moved=tuple(truth.object_names[k] for k in moved), final_err_m=tuple(map(float, err_m)),
+                        success=bool((err_m <= SUCCESS_RADIUS_M).all()) if len(moved) else None)

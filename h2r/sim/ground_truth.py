@@ -1,0 +1,144 @@
+"""Ground truth of a simulated human clip: its scene rendered by MuJoCo with the robot in the hand's place.
+
+The clip's ``scene_xml`` gets the robot attached at ``T_world_base = clip.T_world_cam[0] @ T_cam_base`` (the
+retargeted trajectory's base, which stays put in the world when the camera moves). Per frame the objects are
+put at ``T_world_object[t]``, the robot at ``q[t]`` and the camera at ``clip.T_world_cam[t]`` with the clip's
+intrinsics; the world is only posed (``mj_forward``), never stepped: the robot doing exactly what the hand did.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from h2r.errors import H2RError
+from h2r.formats.hand_clip import HandClip
+from h2r.formats.scene_truth import SceneTruth
+from h2r.formats.trajectory import Trajectory
+from h2r.robots import Robot, load_robot
+from h2r.sim.binding import RobotBinding
+from h2r.sim.camera import SceneCameras
+from h2r.sim.scene import ROBOT_PREFIX, SCENE_PREFIX, attach_robot, robot_geom_ids
+
+PRINCIPAL_TOLERANCE_PX = 0.01  # a MuJoCo camera's principal point is the image centre
+
+
+class _LabelCameras(SceneCameras):
+    """`SceneCameras` that also give each pixel's geom id, so that one pass yields every mask."""
+
+    def geom_labels(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray) -> np.ndarray:
+        """(H, W) int32: the geom each pixel shows, -1 where none."""
+        self.renderer.enable_segmentation_rendering()
+        self._place(data, index, T_world_cam)
+        seg = self.renderer.render()
+        self.renderer.disable_segmentation_rendering()
+        return np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1).astype(np.int32)
+
+
+@dataclass(frozen=True, eq=False)
+class GroundTruth:
+    """What the robot video of a clip should be, at the clip's size."""
+
+    rgb: np.ndarray  # (T, H, W, 3) uint8
+    robot_mask: np.ndarray  # (T, H, W) bool, robot geoms (MuJoCo segmentation)
+    object_masks: np.ndarray  # (T, N, H, W) bool, object k's geoms, in SceneTruth.object_names order
+    fingertips_world_m: np.ndarray  # (T, F, 3) the robot's fingertip sites (Robot.fingertip_frames order)
+
+
+def base_in_world(clip: HandClip, trajectory: Trajectory) -> np.ndarray:
+    """``T_world_base`` (4, 4): the trajectory's base (given in the first frame's camera) in the clip's world."""
+    return clip.T_world_cam[0] @ np.asarray(trajectory.T_cam_base, dtype=np.float64)
+
+
+def scene_with_robot(scene_xml: str, robot: Robot, T_world_base: np.ndarray) -> mujoco.MjSpec:
+    """The clip's scene (``scene_xml``) with ``robot`` attached at ``T_world_base`` (names prefixed ``robot/``)."""
+    try:
+        spec = mujoco.MjSpec.from_string(scene_xml)
+    except ValueError as exc:
+        raise H2RError(f"the clip's scene_xml does not parse ({exc}); regenerate the clip with `h2r humansim`") \
+            from None
+    attach_robot(spec, robot.mujoco_spec(), T_world_base)
+    return spec
+
+
+def object_qpos_adr(model: mujoco.MjModel, object_names: tuple[str, ...]) -> list[int]:
+    """qpos address of each object's free joint (``scene/<name>``)."""
+    try:
+        return [int(model.joint(SCENE_PREFIX + name).qposadr[0]) for name in object_names]
+    except KeyError as exc:
+        raise H2RError(f"the clip's scene_xml lacks the free joint of an object ({exc}); its object_names must "
+                       "name the scene's free bodies") from None
+
+
+def set_objects(data: mujoco.MjData, qpos_adr: list[int], T_world_object: np.ndarray) -> None:
+    """Put the objects' free joints at ``T_world_object (N, 4, 4)``."""
+    for adr, T in zip(qpos_adr, T_world_object):
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T[:3, :3]).reshape(-1))
+        data.qpos[adr:adr + 3], data.qpos[adr + 3:adr + 7] = T[:3, 3], quat
+
+
+def _camera_fovy_deg(K: np.ndarray, height: int, width: int) -> float:
+    """The vertical field of view of a MuJoCo camera with intrinsics ``K`` (square pixels, centred)."""
+    centre = np.array([0.5 * (width - 1), 0.5 * (height - 1)])
+    if abs(K[0, 0] - K[1, 1]) > 1e-6 * K[1, 1] or np.abs(K[:2, 2] - centre).max() > PRINCIPAL_TOLERANCE_PX:
+        raise H2RError(f"ground truth needs a MuJoCo camera: square pixels and the principal point at the image "
+                       f"centre {tuple(centre)}, got fx={K[0, 0]:g}, fy={K[1, 1]:g}, c={tuple(K[:2, 2])}")
+    return math.degrees(2.0 * math.atan(0.5 * height / K[1, 1]))
+
+
+def scene_camera(model: mujoco.MjModel) -> str:
+    """The name of the scene's camera (the first camera named ``scene/...``)."""
+    names = [model.camera(c).name for c in range(model.ncam)]
+    scene = [n for n in names if n.startswith(SCENE_PREFIX)]
+    if not scene:
+        raise H2RError(f"the clip's scene_xml has no camera named {SCENE_PREFIX}...; regenerate it with "
+                       "`h2r humansim`")
+    return scene[0]
+
+
+def render_ground_truth(clip: HandClip, truth: SceneTruth, trajectory: Trajectory,
+                        robot: Robot | None = None) -> GroundTruth:
+    """The clip's scene with the robot at ``trajectory.q`` and the objects at their clip poses, per frame."""
+    robot = robot or load_robot(trajectory.robot)
+    if not (len(trajectory.q) == clip.num_frames == truth.num_frames):
+        raise H2RError(f"trajectory ({len(trajectory.q)}), clip ({clip.num_frames}) and scene truth "
+                       f"({truth.num_frames}) frame counts differ; retarget this clip")
+    H, W = clip.image_size
+    spec = scene_with_robot(truth.scene_xml, robot, base_in_world(clip, trajectory))
+    spec.visual.global_.offheight, spec.visual.global_.offwidth = max(H, 64), max(W, 64)
+    model = spec.compile()
+    camera = scene_camera(model)
+    model.cam_fovy[model.camera(camera).id] = _camera_fovy_deg(clip.K, H, W)
+    data = mujoco.MjData(model)
+    robot_io = RobotBinding(model, robot, ROBOT_PREFIX)
+    qpos_adr = object_qpos_adr(model, truth.object_names)
+    robot_geoms = robot_geom_ids(model)
+    object_bodies = np.array([model.body(SCENE_PREFIX + n).id for n in truth.object_names], dtype=int)
+    geom_object = np.full(model.ngeom + 1, -1)  # geom id (-1: none, last entry) -> object index, -1 for others
+    geom_object[:-1] = [int(np.flatnonzero(object_bodies == b)[0]) if b in object_bodies else -1
+                        for b in model.geom_bodyid]
+    tip_sites = [model.site(ROBOT_PREFIX + f).id for f in robot.fingertip_frames]
+    cams = _LabelCameras(model, [camera], H, W)
+    rgb, robot_mask, object_masks, tips = [], [], [], []
+    try:
+        for t in range(clip.num_frames):
+            data.qpos[:] = model.qpos0
+            set_objects(data, qpos_adr, truth.T_world_object[t])
+            robot_io.set_state(data, trajectory.q[t])
+            mujoco.mj_forward(model, data)
+            T_world_cam = clip.T_world_cam[t]
+            rgb.append(cams.rgb(data, 0, T_world_cam))
+            labels = cams.geom_labels(data, 0, T_world_cam)
+            robot_mask.append(np.isin(labels, robot_geoms))
+            objects = geom_object[labels]  # (H, W) object index per pixel, -1 elsewhere
+            object_masks.append(objects[None] == np.arange(len(object_bodies))[:, None, None])
+            tips.append(data.site_xpos[tip_sites].copy())
+    finally:
+        cams.close()
+    return GroundTruth(rgb=np.stack(rgb), robot_mask=np.stack(robot_mask),
+                       object_masks=np.stack(object_masks),
+                       fingertips_world_m=np.stack(tips))
