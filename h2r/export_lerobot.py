@@ -24,7 +24,7 @@ from h2r.batch import verify_clip
 from h2r.errors import H2RError
 from h2r.formats.trajectory import Trajectory, load_trajectory
 from h2r.formats.video import even_size
-from h2r.io import atomic_dir, save_json
+from h2r.io import atomic_dir, load_json, save_json
 
 VIDEO_KEY = "observation.images.main"
 CHUNKS_SIZE = 1000
@@ -69,7 +69,10 @@ def converted_clips(out_dir: str | os.PathLike) -> tuple[list[Path], list[str]]:
 
 
 def _load(folder: Path) -> _Clip:
-    meta = json.loads((folder / "streams" / "meta.json").read_text())
+    meta = load_json(folder / "streams" / "meta.json")
+    if not isinstance(meta, dict) or not isinstance(meta.get("image_size"), list):
+        raise H2RError(f"{folder / 'streams' / 'meta.json'}: not a streams meta.json (no image_size); convert the "
+                       "clip again")
     return _Clip(folder.name, folder, load_trajectory(folder / "trajectory.npz"), meta)
 
 

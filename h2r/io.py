@@ -53,6 +53,18 @@ def check_writable(path: str | os.PathLike) -> None:
                        "or choose another output")
 
 
+def load_json(path: str | os.PathLike) -> Any:
+    """Parse a JSON file; a missing or damaged one is a one-line `H2RError` naming it."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise H2RError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise H2RError(f"{path}: not readable JSON ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__}); "
+                       "rewrite it with the h2r command that made it") from None
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

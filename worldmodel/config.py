@@ -34,6 +34,8 @@ class TinyModelConfig:
 
     def __post_init__(self) -> None:
         get_layout(self.layout)
+        _at_least(self, 1, "frames", "height", "width", "patch_t", "patch_hw", "dim", "depth", "heads")
+        _at_least(self, 0, "state_dim")
         if self.height % self.patch_hw or self.width % self.patch_hw:
             raise WorldModelError(f"height {self.height} and width {self.width} must be multiples of "
                                   f"patch_hw {self.patch_hw}")
@@ -63,6 +65,7 @@ class WanModelConfig:
 
     def __post_init__(self) -> None:
         get_layout(self.layout)
+        _at_least(self, 1, "frames", "height", "width", "lora_rank")
         if (self.frames - 1) % 4:
             raise WorldModelError(f"frames {self.frames} must be 4k+1 for the Wan VAE (e.g. 81, 49, 17)")
 
@@ -99,10 +102,24 @@ class TrainConfig:
     fsdp: bool = False         # FSDP2 sharding under torchrun (big backbone)
 
     def __post_init__(self) -> None:
+        _at_least(self, 1, "steps", "batch_size", "grad_accum", "log_every", "eval_every", "ckpt_every",
+                  "sample_every", "sample_steps")
+        _at_least(self, 0, "warmup_steps", "grad_clip", "weight_decay")
+        if not self.lr > 0:
+            raise WorldModelError(f"lr must be > 0, got {self.lr}")
+        for name in ("ema_decay", "cond_dropout", "min_lr_ratio"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise WorldModelError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if not self.moving_weight > 0:
             raise WorldModelError(f"moving_weight must be > 0 (1 weights every pixel alike), got {self.moving_weight}")
         if not self.logit_std >= 0:
             raise WorldModelError(f"logit_std must be >= 0 (0 trains at one noise level), got {self.logit_std}")
+
+
+def _at_least(cfg: Any, low: float, *names: str) -> None:
+    for name in names:
+        if not getattr(cfg, name) >= low:
+            raise WorldModelError(f"{name} must be at least {low}, got {getattr(cfg, name)}")
 
 
 @dataclass(frozen=True)
@@ -161,30 +178,54 @@ def load_run_config(name_or_path: str) -> RunConfig:
         raise WorldModelError(f"config {name_or_path!r} is neither a preset ({', '.join(PRESETS)}) "
                               "nor an existing .yaml/.json file")
     data = _read_mapping(path)
-    base = PRESETS.get(data.get("preset", "tiny"))
+    preset = data.get("preset", "tiny")
+    base = PRESETS.get(preset) if isinstance(preset, str) else None
     if base is None:
-        raise WorldModelError(f"{path}: unknown preset {data['preset']!r}; choose one of {', '.join(PRESETS)}")
-    model = model_config_from_dict({**to_dict(base.model), **data.get("model", {})})
-    train = train_config_from_dict({**to_dict(base.train), **data.get("train", {})})
+        raise WorldModelError(f"{path}: unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
+    sections = {key: data.get(key) or {} for key in ("model", "train")}
+    for key, section in sections.items():
+        if not isinstance(section, dict):
+            raise WorldModelError(f"{path}: {key} must be a mapping of field: value, got {type(section).__name__}")
+    try:
+        model = model_config_from_dict({**to_dict(base.model), **sections["model"]})
+        train = train_config_from_dict({**to_dict(base.train), **sections["train"]})
+    except WorldModelError as exc:
+        raise WorldModelError(f"{path}: {exc}") from None
     return RunConfig(model, train)
 
 
 def _read_mapping(path: Path) -> dict[str, Any]:
-    text = path.read_text()
-    if path.suffix.lower() in (".yaml", ".yml"):
+    suffix = path.suffix.lower()
+    if suffix not in (".yaml", ".yml", ".json"):
+        raise WorldModelError(f"{path}: config files must end in .yaml, .yml or .json")
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise WorldModelError(f"{path}: not a readable text file ({_first_line(exc)})") from None
+    if suffix == ".json":
+        try:
+            data = json.loads(text)
+        except ValueError as exc:
+            raise WorldModelError(f"{path}: not valid JSON ({_first_line(exc)})") from None
+    else:
         import yaml  # only for YAML files
 
-        data = yaml.safe_load(text)
-    elif path.suffix.lower() == ".json":
-        data = json.loads(text)
-    else:
-        raise WorldModelError(f"{path}: config files must end in .yaml, .yml or .json")
+        try:
+            data = yaml.safe_load(text)  # refuses !!python tags (ConstructorError)
+        except yaml.YAMLError as exc:
+            raise WorldModelError(f"{path}: not valid YAML, or a tag safe_load refuses ({_first_line(exc)}); "
+                                  "write plain mappings, lists, numbers and strings") from None
     if not isinstance(data, dict):
         raise WorldModelError(f"{path}: expected a mapping with keys preset, model, train")
     unknown = set(data) - {"preset", "model", "train"}
     if unknown:
         raise WorldModelError(f"{path}: unknown keys {', '.join(sorted(unknown))}; use preset, model, train")
     return data
+
+
+def _first_line(exc: BaseException) -> str:
+    lines = str(exc).strip().splitlines()
+    return " ".join(line.strip() for line in lines[:2]) if lines else type(exc).__name__
 
 
 def _build(cls: type, data: dict[str, Any]) -> Any:
@@ -194,4 +235,29 @@ def _build(cls: type, data: dict[str, Any]) -> Any:
         raise WorldModelError(f"unknown {cls.__name__} fields {', '.join(sorted(unknown))}; "
                               f"valid: {', '.join(names)}")
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    for name, value in values.items():
+        _check_type(cls.__name__, name, value, _default(names[name]))
     return cls(**values)
+
+
+def _default(f: dataclasses.Field) -> Any:
+    return f.default_factory() if f.default is dataclasses.MISSING else f.default  # type: ignore[misc]
+
+
+def _check_type(owner: str, name: str, value: Any, default: Any) -> None:
+    """A field's value must have its default's type (ints may stand for floats; numbers finite)."""
+    def number(v: Any, integer: bool) -> bool:
+        kinds = (int,) if integer else (int, float)
+        return isinstance(v, kinds) and not isinstance(v, bool) and math.isfinite(v)
+
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(default, (int, float)):
+        ok = number(value, isinstance(default, int))
+    elif isinstance(default, tuple):
+        ok = isinstance(value, tuple) and len(value) == len(default) and all(
+            number(v, isinstance(d, int)) for v, d in zip(value, default))
+    else:
+        ok = isinstance(value, type(default))
+    if not ok:
+        raise WorldModelError(f"{owner}.{name} must be like {default!r} ({type(default).__name__}), got {value!r}")

@@ -21,7 +21,6 @@ from typing import Any
 import numpy as np
 import torch
 import torch.nn.functional as F
-from safetensors.torch import load_file
 from torch import nn
 
 from worldmodel import distributed
@@ -29,7 +28,9 @@ from worldmodel.checkpoint import (
     CHECKPOINT_DIR,
     build_model,
     load_trained_state,
+    read_json,
     read_meta,
+    read_weights,
     save_checkpoint,
 )
 from worldmodel.config import (
@@ -151,9 +152,11 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
     Launch under ``torchrun`` for data parallelism (DDP; FSDP2 when ``run.train.fsdp``).
     Returns the final checkpoint directory.
     """
-    rank, world, device = distributed.setup()
     cfg = run.train
     out_dir = Path(out_dir)
+    if resume:
+        _check_resumable(out_dir, run)
+    rank, world, device = distributed.setup()
     layout = get_layout(run.model.layout)
     train_set = ClipDataset(data_dir, "train", layout, moving=cfg.moving_weight != 1)
     heldout = _optional_split(data_dir, "heldout", layout)
@@ -271,8 +274,18 @@ def _trim_metrics(path: Path, last_step: int) -> None:
     """Drop records after ``last_step`` (left by a run that died after its last checkpoint)."""
     if not path.is_file():
         return
-    kept = [line for line in path.read_text().splitlines() if line and json.loads(line)["step"] <= last_step]
+    kept = [line for line in path.read_text().splitlines()
+            if (step := _record_step(line)) is not None and step <= last_step]
     path.write_text("".join(line + "\n" for line in kept))
+
+
+def _record_step(line: str) -> int | None:
+    """The step of one metrics line; None for a torn or foreign line (a run killed while appending)."""
+    try:
+        record = json.loads(line)
+    except ValueError:
+        return None
+    return record.get("step") if isinstance(record, dict) and type(record.get("step")) is int else None
 
 
 def _save(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer, ema: EMA | None,
@@ -291,17 +304,23 @@ def _changed(earlier: Any, now: Any, allowed: tuple[str, ...] = ()) -> tuple[dic
     return before, sorted(k for k in after if k not in allowed and before.get(k) != after[k])
 
 
-def _restore(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer,
-             ema: EMA | None, cfg: TrainConfig) -> tuple[int, float | None]:
-    """Load the run's last checkpoint; returns its step and the training wall seconds up to it (None when
-    a checkpoint of an older version did not record them). Refuses a training config that changes the
-    objective or the optimisation (anything but the length and the logging/checkpoint cadence)."""
+def _check_resumable(out_dir: Path, run: RunConfig) -> None:
+    """Refuse, before any work, a resume with no checkpoint, other configs, or nothing left to train."""
     directory = out_dir / CHECKPOINT_DIR
     if not (directory / "train_state.safetensors").is_file():
         raise WorldModelError(f"{out_dir}: nothing to resume (no {CHECKPOINT_DIR}/train_state.safetensors); "
                               "drop --resume to start a new run")
     meta = read_meta(directory)
-    earlier, changed = _changed(model_config_from_dict(meta["model"]), core.config)
+    _check_same_configs(directory, meta, replace(run.model, state_dim=meta["model"].get("state_dim")), run.train)
+    if meta["step"] >= run.train.steps:
+        raise WorldModelError(f"{directory}: already trained {meta['step']} steps, and steps is {run.train.steps}: "
+                              f"nothing to train; pass --steps above {meta['step']} to train further")
+
+
+def _check_same_configs(directory: Path, meta: dict[str, Any], model_cfg: Any, cfg: TrainConfig) -> None:
+    """Refuse a model config or a training config that changes the objective or the optimisation (anything
+    but the length and the logging/checkpoint cadence) against the checkpoint's."""
+    earlier, changed = _changed(model_config_from_dict(meta["model"]), model_cfg)
     if changed:
         raise WorldModelError(f"{directory}: was trained with a different model config ({', '.join(changed)}: "
                               f"{', '.join(str(earlier.get(k)) for k in changed)}); resume with the same "
@@ -312,9 +331,23 @@ def _restore(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.
         raise WorldModelError(f"{directory}: was trained with {', '.join(f'{k} {earlier[k]}' for k in changed)}, "
                               f"not {', '.join(f'{k} {now[k]}' for k in changed)}; resume with the same training "
                               "options or start a new RUN_DIR")
-    state = load_file(str(directory / "train_state.safetensors"))
-    opt_meta = json.loads((directory / "train_state.json").read_text())
-    distributed.load_train_state(core, model, optimizer, state, opt_meta)
+
+
+def _restore(out_dir: Path, core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer,
+             ema: EMA | None, cfg: TrainConfig) -> tuple[int, float | None]:
+    """Load the run's last checkpoint (configs checked again, now with the data's state size); returns its step
+    and the training wall seconds up to it (None when a checkpoint of an older version did not record them)."""
+    directory = out_dir / CHECKPOINT_DIR
+    meta = read_meta(directory)
+    _check_same_configs(directory, meta, core.config, cfg)
+    state = read_weights(directory / "train_state.safetensors")
+    opt_meta = read_json(directory / "train_state.json")
+    try:
+        distributed.load_train_state(core, model, optimizer, state, opt_meta)
+    except (KeyError, ValueError, TypeError, RuntimeError) as exc:
+        raise WorldModelError(f"{directory}: train_state does not fit the model and optimizer ({type(exc).__name__}: "
+                              f"{str(exc).splitlines()[0] if str(exc) else ''}); restore the checkpoint from a copy "
+                              "or start a new RUN_DIR") from None
     if ema is not None:
-        load_trained_state(ema.model, load_file(str(directory / "model.safetensors")), directory)
+        load_trained_state(ema.model, read_weights(directory / "model.safetensors"), directory)
     return int(meta["step"]), (float(meta["train_s"]) if "train_s" in meta else None)

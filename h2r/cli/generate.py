@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from h2r.cli._common import finite_float, nonnegative_int, positive_int
 
@@ -28,10 +29,13 @@ def run(args: argparse.Namespace) -> int:
     from h2r.images import resize_frames
     from render.depth import encode_depth
     from worldmodel.checkpoint import load_checkpoint
-    from h2r.io import check_writable
+    from h2r.io import check_writable, load_json
     from worldmodel.sample import generate
 
     check_writable(args.output)
+    meta = Path(args.streams) / "meta.json"
+    if meta.is_file():
+        load_json(meta)  # a damaged meta.json named here: load_streams does not
     bundle = load_streams(args.streams)
     model = load_checkpoint(args.model)
     if model.layout.uses_state:
