@@ -11,7 +11,7 @@ truth is rendered (``h2r.sim.ground_truth``), and every METHOD's video is scored
 
 Metrics (``worldmodel.metrics``): ``psnr`` and ``ssim`` over the whole clip; ``object_psnr`` over the pixels of
 the objects that move in the clip (their ground-truth masks at frame t united with those at frame 0, ground-truth
-robot pixels excluded), undefined (null, left out of the means) on a clip in which no object moves;
+robot pixels grown by 2 px excluded), undefined (null, left out of the means) on a clip in which no object moves;
 ``robot_psnr`` over the ground-truth robot pixels (null if the robot is never in view). The summary gives the
 mean over clips of the per-clip values with a 95 % bootstrap interval that resamples clips, and the paired
 model-minus-baseline differences likewise. ``grasp_replay`` replays each trajectory in physics
@@ -103,9 +103,13 @@ def check_inputs(folders: list[str | os.PathLike], cfg: ScoreConfig, limit: int 
 
 
 def object_pixels(gt: GroundTruth, objects: np.ndarray) -> np.ndarray:
-    """(T, H, W) bool: pixels of ``objects`` ((N,) bool) at frame t or at frame 0, the robot's at t excluded."""
+    """(T, H, W) bool: pixels of ``objects`` ((N,) bool) at frame t or at frame 0, less the robot's at t grown by
+    ``ROBOT_DILATE_PX`` (its anti-aliased edge blends into the pixels around its segmentation)."""
+    from render.static import dilate
+    from worldmodel.metrics import ROBOT_DILATE_PX
+
     masks = gt.object_masks[:, objects].any(axis=1)  # (T, H, W)
-    return (masks | masks[:1]) & ~gt.robot_mask
+    return (masks | masks[:1]) & ~dilate(gt.robot_mask, ROBOT_DILATE_PX)
 
 
 def video_scores(video: np.ndarray, gt: GroundTruth, object_px: np.ndarray) -> dict[str, float]:
