@@ -3,8 +3,12 @@
 ``OUT_DIR/<clip id>/`` holds what ``h2r convert`` writes (atomically), and ``OUT_DIR/manifest.jsonl``
 one JSON line per finished clip (appended with one ``write``; the last line of a clip wins): ``clip_id``,
 ``input``, ``status`` (``done`` | ``failed``), ``error`` (one line or null), ``timings_s`` (the stages'
-and ``total``), ``output`` (the clip folder, relative to ``OUT_DIR``). A rerun skips clips whose folder
-verifies (`verify_clip`), so a killed batch resumes where it stopped.
+and ``total``), ``output`` (the clip folder, relative to ``OUT_DIR``), ``settings_sha256``. Each finished
+clip folder also holds ``batch.json``: the settings that made it (`conversion_settings`: the conversion
+options, the loader options, the hashes of the robot file and the model checkpoint they name), their hash,
+and the SHA-256 of every file in the folder. A rerun skips only clips whose folder verifies (`verify_clip`):
+made with the same settings, every file as written; any other is converted again. So a killed batch
+resumes where it stopped, and its temporaries are removed (`h2r.io.remove_stale_temps`).
 
 Engines: ``local`` (a ``spawn`` process pool: EGL rendering hangs in forked children) and ``ray``. Both
 run `convert_job` per clip. Locally the world model is loaded once, in this process, and serves every
@@ -16,10 +20,11 @@ local pool: the remaining clips are recorded as failed and a rerun retries them.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import hashlib
 import json
 import multiprocessing
 import os
-import shutil
 import time
 import zipfile
 from collections.abc import Callable, Iterator, Sequence
@@ -33,11 +38,13 @@ from h2r.datasets.ho3d import is_ho3d_sequence_dir
 from h2r.datasets.video import VIDEO_SUFFIXES
 from h2r.errors import H2RError
 from h2r.formats.streams import STREAMS
+from h2r.io import remove_stale_temps, save_json
 from h2r.model_server import ModelServer, init_worker, worker_sampler
 from h2r.pipeline import ConvertConfig, default_model_path
 
 ENGINES = ("local", "ray")
 MANIFEST = "manifest.jsonl"
+RECORD = "batch.json"  # in each clip folder: settings and file checksums
 CLIP_SUFFIXES = (".npz", *VIDEO_SUFFIXES)
 
 
@@ -100,13 +107,79 @@ def discover(inputs: Sequence[str | os.PathLike]) -> list[Job]:
     return jobs
 
 
-def verify_clip(folder: str | os.PathLike, expect_video: bool) -> str | None:
-    """Why the converted clip in ``folder`` is incomplete or unreadable, or None when it is valid."""
+def file_sha256(path: str | os.PathLike) -> str:
+    """The SHA-256 of a file's bytes (hex)."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def conversion_settings(cfg: ConvertConfig, loader_options: dict[str, Any]) -> dict[str, Any]:
+    """What makes a converted clip, as JSON: the options, the robot file and the model checkpoint (hashed)."""
+    settings: dict[str, Any] = {"convert": dataclasses.asdict(cfg),
+                                "loader": {k: str(v) for k, v in sorted(loader_options.items())}}
+    if Path(cfg.robot).is_file():
+        settings["robot_sha256"] = file_sha256(cfg.robot)
+    model = (cfg.model or default_model_path()) if cfg.generate else None
+    if model is not None:
+        from worldmodel.checkpoint import resolve
+
+        directory = resolve(model)
+        settings["model_sha256"] = {name: file_sha256(directory / name) for name in ("config.json", "model.safetensors")}
+    return json.loads(json.dumps(settings))  # as it reads back from batch.json (tuples become lists)
+
+
+def settings_sha256(settings: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
+
+
+def write_record(folder: Path, settings: dict[str, Any]) -> None:
+    """``folder/batch.json``: the settings that made the clip and the checksum of each of its files."""
+    files = {p.relative_to(folder).as_posix(): file_sha256(p) for p in sorted(folder.rglob("*"))
+             if p.is_file() and p.name != RECORD}
+    save_json(folder / RECORD, {"settings": settings, "settings_sha256": settings_sha256(settings), "files": files})
+
+
+def _changed_settings(before: dict[str, Any], now: dict[str, Any]) -> list[str]:
+    """The settings (``group`` or ``group.field``) that differ between two `conversion_settings`."""
+    changed = []
+    for group in sorted(set(before) | set(now)):
+        a, b = before.get(group), now.get(group)
+        if isinstance(a, dict) and isinstance(b, dict) and group in ("convert", "loader"):
+            changed += [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+        elif a != b:
+            changed.append(group.removesuffix("_sha256"))
+    return changed
+
+
+def _record_problem(folder: Path, settings: dict[str, Any] | None) -> str | None:
+    """Why ``folder``'s batch.json does not vouch for it (other settings, a file changed), or None."""
+    if not (folder / RECORD).is_file():
+        return None if settings is None else f"no {RECORD} (not finished by `h2r convert-batch`)"
+    record = json.loads((folder / RECORD).read_text())
+    if settings is not None and record["settings_sha256"] != settings_sha256(settings):
+        return f"converted with other settings ({', '.join(_changed_settings(record['settings'], settings))})"
+    for name, digest in record["files"].items():
+        if not (folder / name).is_file():
+            return f"missing {name}"
+        if file_sha256(folder / name) != digest:
+            return f"{name} changed since it was written (checksum differs)"
+    return None
+
+
+def verify_clip(folder: str | os.PathLike, expect_video: bool, settings: dict[str, Any] | None = None) -> str | None:
+    """Why the converted clip in ``folder`` is incomplete, unreadable, changed since written (the checksums of its
+    batch.json) or, given ``settings``, made with others; None when it is valid."""
     from h2r.formats.trajectory import load_trajectory
     from h2r.formats.video import read_mp4
 
     folder = Path(folder)
     try:
+        problem = _record_problem(folder, settings)
+        if problem:
+            return problem
         report = json.loads((folder / "report.json").read_text())
         missing = [name for name in report["outputs"] if not (folder / name).exists()]
         if missing:
@@ -138,18 +211,19 @@ def _init_worker(workers: int, server: tuple | None) -> None:
         init_worker(*server)
 
 
-def convert_job(job: Job, out_dir: str, cfg: ConvertConfig, loader_options: dict[str, Any]) -> dict[str, Any]:
-    """Convert one clip into ``out_dir/<clip id>`` (replacing an invalid folder); its manifest record."""
+def convert_job(job: Job, out_dir: str, cfg: ConvertConfig, loader_options: dict[str, Any],
+                settings: dict[str, Any]) -> dict[str, Any]:
+    """Convert one clip into ``out_dir/<clip id>`` (replacing an invalid folder) and record its ``settings`` and
+    checksums there; its manifest record."""
     from h2r.pipeline import convert
 
     out = Path(out_dir) / job.clip_id
-    for stale in out.parent.glob(f".{job.clip_id}.*.tmp"):  # left by a killed run
-        shutil.rmtree(stale, ignore_errors=True)
     start = time.perf_counter()
     record: dict[str, Any] = {"clip_id": job.clip_id, "input": job.input, "status": "done", "error": None,
-                              "timings_s": {}, "output": job.clip_id}
+                              "timings_s": {}, "output": job.clip_id, "settings_sha256": settings_sha256(settings)}
     try:
         report = convert(job.input, out, cfg, overwrite=True, sampler=worker_sampler(), **loader_options)
+        write_record(out, settings)
         record["timings_s"] = dict(report["timings_s"])
     except Exception as exc:  # a failing clip is recorded and must not stop the batch
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
@@ -252,16 +326,20 @@ def run_batch(jobs: Sequence[Job], out_dir: str | os.PathLike, cfg: ConvertConfi
     out_dir.mkdir(parents=True, exist_ok=True)
     model_path = (cfg.model or default_model_path()) if cfg.generate else None
     expect_video = model_path is not None
-    todo = [job for job in jobs if verify_clip(out_dir / job.clip_id, expect_video) is not None]
+    settings = conversion_settings(cfg, loader_options)
+    for job in jobs:  # temporaries of a killed batch
+        remove_stale_temps(out_dir / job.clip_id)
+    todo = [job for job in jobs if verify_clip(out_dir / job.clip_id, expect_video, settings) is not None]
     records = read_manifest(out_dir)
     for job in (job for job in jobs if job not in todo):
         if records.get(job.clip_id, {}).get("status") != "done":  # killed before its manifest line was written
             report = json.loads((out_dir / job.clip_id / "report.json").read_text())
             _append(out_dir, {"clip_id": job.clip_id, "input": job.input, "status": "done", "error": None,
-                              "timings_s": report["timings_s"], "output": job.clip_id})
+                              "timings_s": report["timings_s"], "output": job.clip_id,
+                              "settings_sha256": settings_sha256(settings)})
         if on_result:
             on_result({"clip_id": job.clip_id, "input": job.input, "status": "skipped"})
-    args = (str(out_dir), cfg, loader_options)
+    args = (str(out_dir), cfg, loader_options, settings)
     workers = min(workers, max(1, len(todo)))
     results = (_run_ray(todo, args, workers, address) if engine == "ray"
                else _run_local(todo, args, workers, str(model_path) if model_path and todo else None))

@@ -1,4 +1,9 @@
-"""Safe loading and atomic writing of files (npz, json, directories)."""
+"""Safe loading and atomic writing of files (npz, json, directories).
+
+Atomic writes go through a temporary sibling, ``.NAME.PID.XXXXXXXX.tmp[.ext]`` (a directory's old copy,
+for the instant of its replacement, ``.NAME.old-PID``), renamed into place. A process killed meanwhile
+leaves it behind; the next atomic write of the same NAME removes it (`remove_stale_temps`).
+"""
 
 from __future__ import annotations
 
@@ -7,8 +12,10 @@ import fcntl
 import hashlib
 import json
 import os
+import re
 import shutil
 import tempfile
+import time
 import zipfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -73,10 +80,59 @@ def _umask() -> int:
 
 def _temp_sibling(path: Path, suffix: str = "") -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{suffix}", dir=path.parent)
+    remove_stale_temps(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=f".tmp{suffix}", dir=path.parent)
     os.close(fd)
     os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
     return Path(tmp)
+
+
+_PROCESS_START = time.time()  # temporaries without a pid (older versions) count as stale when older than this
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def remove_stale_temps(path: str | os.PathLike) -> list[Path]:
+    """Remove the temporaries of atomic writes of ``path`` that killed processes left beside it; return them.
+
+    Stale: its process (the pid in its name) is gone, or, for names without a pid, it predates this process.
+    An old copy left by a directory replacement killed between its two renames is put back when ``path`` is
+    missing.
+    """
+    path = Path(path)
+    pattern = re.compile(rf"\.{re.escape(path.name)}\.(?:(?P<pid>\d+)\.\w+\.tmp|old-(?P<old>\d+)|"
+                         rf"(?P<legacy>\w{{8}})\.tmp)(?:\..*)?")
+    removed = []
+    for sibling in sorted(path.parent.glob(f".{glob_escape(path.name)}.*")):
+        match = pattern.fullmatch(sibling.name)
+        if not match:
+            continue
+        pid = int(match["pid"] or match["old"] or 0)
+        if pid == os.getpid() or (pid and _pid_alive(pid)) or \
+                (not pid and sibling.lstat().st_mtime >= _PROCESS_START):
+            continue
+        if match["old"] and not path.exists():
+            os.replace(sibling, path)
+            continue
+        if sibling.is_dir() and not sibling.is_symlink():
+            shutil.rmtree(sibling, ignore_errors=True)
+        else:
+            sibling.unlink(missing_ok=True)
+        removed.append(sibling)
+    return removed
+
+
+def glob_escape(name: str) -> str:
+    """``name`` with glob wildcards escaped."""
+    return re.sub(r"([*?\[])", r"[\1]", name)
 
 
 NPZ_COMPRESSLEVEL = 1  # zlib level: several times faster than numpy's default 6, files a little larger
@@ -137,12 +193,13 @@ def atomic_dir(path: str | os.PathLike, overwrite: bool = False) -> Iterator[Pat
     An existing non-empty ``path`` is an error unless ``overwrite`` is set.
     """
     path = Path(path)
+    remove_stale_temps(path)
     if path.exists() and not path.is_dir():
         raise H2RError(f"{path}: exists and is not a directory")
     if path.is_dir() and any(path.iterdir()) and not overwrite:
         raise H2RError(f"{path}: exists and is not empty; pass --overwrite or choose another output")
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent))
     os.chmod(tmp, 0o777 & ~_umask())
     try:
         yield tmp
