@@ -172,10 +172,10 @@ def _load_base(diffusers: Any, config: WanModelConfig) -> tuple[nn.Module, nn.Mo
             raise WorldModelError(f"{root}: expected a local diffusers-format Wan2.1-Fun-14B-InP folder with "
                                   "transformer/ and vae/ subfolders (nothing is downloaded)")
         dtype = torch.bfloat16 if torch.cuda.is_available() else torch.float32
-        transformer = diffusers.WanTransformer3DModel.from_pretrained(root, subfolder="transformer",
-                                                                      torch_dtype=dtype, local_files_only=True)
+        transformer = diffusers.WanTransformer3DModel.from_pretrained(root, subfolder="transformer", torch_dtype=dtype,
+                                                                      local_files_only=True, use_safetensors=True)
         vae = diffusers.AutoencoderKLWan.from_pretrained(root, subfolder="vae", torch_dtype=torch.float32,
-                                                         local_files_only=True)
+                                                         local_files_only=True, use_safetensors=True)
     elif config.transformer:
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(0)

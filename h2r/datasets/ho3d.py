@@ -96,7 +96,8 @@ def read_meta(path: Path) -> dict:
     try:
         with open(path, "rb") as file:
             meta = _ArrayUnpickler(file, encoding="latin1").load()
-    except (OSError, EOFError, pickle.UnpicklingError, ValueError, TypeError) as exc:
+    except (OSError, EOFError, pickle.UnpicklingError, ValueError, TypeError, KeyError, IndexError, AttributeError,
+            OverflowError, MemoryError) as exc:  # what garbage bytes make the unpickler raise
         raise H2RError(f"{path}: not a readable HO-3D meta file ({exc})") from None
     if not isinstance(meta, dict):
         raise H2RError(f"{path}: an HO-3D meta file holds a dict, got {type(meta).__name__}")
