@@ -66,8 +66,8 @@ class SceneConfig:
     half_size_m: tuple[float, float] = (0.02, 0.045)
     textured_objects: float = 0.35  # probability that an object carries a checker or stripe texture
     mass_kg: tuple[float, float] = (0.05, 0.4)
-    workspace_x_m: tuple[float, float] = (0.38, 0.62)
-    workspace_y_m: tuple[float, float] = (-0.2, 0.2)
+    workspace_x_m: tuple[float, float] = (0.4, 0.6)
+    workspace_y_m: tuple[float, float] = (-0.16, 0.16)
     min_gap_m: float = 0.04
     camera_distance_m: tuple[float, float] = (0.4, 1.0)  # to the objects' centre
     camera_azimuth: tuple[float, float] = (-1.0, 1.0)
@@ -209,7 +209,7 @@ def _sample_cameras(rng: np.random.Generator, cfg: SceneConfig, target: np.ndarr
         sweep = _uniform(rng, cfg.moving_sweep) * (1 if rng.random() < 0.5 else -1) if moving else 0.0
         fovy = _uniform(rng, cfg.camera_fovy)
         near, far = cfg.camera_distance_m
-        near = min(max(near, spread_m / math.tan(0.4 * fovy)), far)
+        near = min(max(near, spread_m / math.tan(0.45 * fovy)), far)
         cameras.append(CameraPath(name=name, target_m=tuple(target.tolist()), distance_m=_uniform(rng, (near, far)),
                                   elevation=_uniform(rng, cfg.camera_elevation), azimuth_start=azimuth,
                                   azimuth_end=azimuth + sweep, fovy=fovy))

@@ -1,0 +1,526 @@
+"""Simulated human clips with ground truth: a kinematic hand does a table-top task in a randomised scene.
+
+The scene comes from `h2r.sim.scene` (the randomisation ``h2r simdata`` uses); the hand from
+`h2r.sim.human_hand`. The hand's motion is scripted by key poses, never simulated: it approaches a target
+object, closes its fingers until each touches the object (MuJoCo geom distances), and lifts, carries and
+places, or pushes it. A grasped object is rigidly attached to the hand from the grasp until its release; a
+pushed object slides with the hand on the table. Everything is rendered by MuJoCo with the scene's fixed
+camera (sometimes its moving one), and a clip comes with its `SceneTruth`: the hand-free world as MJCF
+(that camera only), the object poses per frame and their segmentation in the video.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from h2r.errors import H2RError
+from h2r.formats.hand_clip import HandClip
+from h2r.formats.scene_truth import SceneTruth
+from h2r.sim.camera import SceneCameras, intrinsics
+from h2r.sim.human_hand import HandModel, HandRig, finger_flex, hand_xml, sample_hand
+from h2r.sim.scene import SCENE_PREFIX, SHAPES, SceneConfig, SceneLayout, SceneObject, build_world, sample_layout
+
+TASKS = ("grasp_lift", "pick_place", "push", "reach")  # reach: no contact, no object moves
+HAND_PREFIX = "hand/"
+UP = np.array([0.0, 0.0, 1.0])
+TOUCH_M = 0.001  # a finger stops closing this close to the object (or the table)
+PALM_GAP_M = 0.003  # palm surface to object at the grasp
+TABLE_CLEARANCE_M = 0.005  # the hand's lowest point above the table while pushing
+REACH_CLEARANCE_M = 0.03  # reach: the hand stays this far from every object
+SIDE_GRASP_MIN_HEIGHT_M = 0.072  # objects at least this tall (times the hand length scale) are grasped from the side
+TABLE_REGION_M = ((-0.1, 0.8), (-0.45, 0.45))  # where placed and pushed objects may end up (x, y)
+MAX_ATTEMPTS = 40
+
+
+@dataclass(frozen=True)
+class HumanSimConfig:
+    """Clip size, length and rate, the tasks drawn from, and the scene and hand randomisation."""
+
+    height: int = 240
+    width: int = 416
+    n_frames: int = 81
+    fps: float = 16.0
+    tasks: tuple[str, ...] = TASKS
+    scene: SceneConfig = field(default_factory=lambda: SceneConfig(shapes=SHAPES, camera_azimuth=(-1.2, 1.2)))
+    left_hand: float = 0.5  # probability of a left hand
+    hand_length_scale: tuple[float, float] = (0.85, 1.15)
+    moving_camera: float = 0.25  # probability that the clip is filmed by the scene's moving camera
+    min_hand_visible: float = 0.8  # share of frames with most keypoints in view
+
+
+def check_config(cfg: HumanSimConfig) -> None:
+    """Raise a one-line `H2RError` for a configuration no clip can be made with."""
+    if min(cfg.height, cfg.width) < 16:
+        raise H2RError(f"image size must be at least 16x16, got {cfg.height}x{cfg.width}")
+    if cfg.n_frames < 16:
+        raise H2RError(f"a clip needs at least 16 frames for its task's phases, got {cfg.n_frames}")
+    if not (math.isfinite(cfg.fps) and cfg.fps > 0):
+        raise H2RError(f"fps must be a positive number, got {cfg.fps}")
+    unknown = [t for t in cfg.tasks if t not in TASKS]
+    if unknown or not cfg.tasks:
+        raise H2RError(f"unknown task {', '.join(unknown) or '(none given)'}; choose from {', '.join(TASKS)}")
+
+
+@dataclass(frozen=True)
+class ClipPlan:
+    """What a clip shows, before rendering: scene, hand, camera, task and the motion per frame."""
+
+    layout: SceneLayout  # with the one camera that films the clip
+    hand: HandModel
+    task: str
+    target: int  # index of the object the task is about
+    T_world_hand: np.ndarray  # (T, 4, 4)
+    curl: np.ndarray  # (T, 5) finger closure (human_hand.finger_flex)
+    T_world_object: np.ndarray  # (T, N, 4, 4)
+    T_world_cam: np.ndarray  # (T, 4, 4)
+
+
+# ---------------------------------------------------------------------------------------------- geometry
+
+
+def _pose(R: np.ndarray, p: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, p
+    return T
+
+
+def _object_pose(obj: SceneObject) -> np.ndarray:
+    return _pose(Rotation.from_euler("z", obj.yaw).as_matrix(), np.asarray(obj.pos_m))
+
+
+def _horizontal(angle: float) -> np.ndarray:
+    return np.array([math.cos(angle), math.sin(angle), 0.0])
+
+
+def _frame(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """The rotation with x axis ``x`` and z axis ``z`` made orthogonal to it."""
+    x = x / np.linalg.norm(x)
+    z = z - x * (x @ z)
+    z = z / np.linalg.norm(z)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _about_vertical(T: np.ndarray, pivot: np.ndarray, yaw: float, shift: np.ndarray) -> np.ndarray:
+    """``T`` turned by ``yaw`` about the vertical through ``pivot``, then moved by ``shift``."""
+    R = Rotation.from_euler("z", yaw).as_matrix()
+    out = T.copy()
+    out[:3, :3] = R @ T[:3, :3]
+    out[:3, 3] = pivot + R @ (T[:3, 3] - pivot) + shift
+    return out
+
+
+def _translated(T: np.ndarray, shift: np.ndarray) -> np.ndarray:
+    out = T.copy()
+    out[:3, 3] = T[:3, 3] + shift
+    return out
+
+
+def _snap(direction: np.ndarray, axes: list[np.ndarray]) -> np.ndarray:
+    """The axis (or its opposite) closest to ``direction``."""
+    candidates = [s * a for a in axes for s in (1.0, -1.0)]
+    return max(candidates, key=lambda a: float(a @ direction))
+
+
+# ---------------------------------------------------------------------------------------------- fitting
+
+
+class _Fitter:
+    """Places the hand against one object with MuJoCo geom distances (objects at their start poses)."""
+
+    def __init__(self, model: mujoco.MjModel, rig: HandRig, obj_name: str):
+        self.model, self.rig = model, rig
+        self.data = mujoco.MjData(model)
+        self.object_geom = model.geom(SCENE_PREFIX + obj_name).id
+        self.table_geom = model.geom(SCENE_PREFIX + "table").id
+        self.object_geoms = [g for g in range(model.ngeom) if model.geom(g).name.startswith(SCENE_PREFIX + "object")]
+
+    def pose(self, T_world_hand: np.ndarray, curl: np.ndarray) -> None:
+        self.rig.set_pose(self.data, T_world_hand, finger_flex(curl))
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def distance(self, geoms: np.ndarray, others: list[int], cap: float = 0.3) -> float:
+        return min(mujoco.mj_geomDistance(self.model, self.data, int(g), int(o), cap, None)
+                   for g in geoms for o in others)
+
+    def hand_to(self, others: list[int]) -> float:
+        return self.distance(self.rig.geom_ids, others)
+
+    def close_fingers(self, T_world_hand: np.ndarray, iterations: int = 14) -> np.ndarray:
+        """Per-finger closure (5,) at which each finger first touches the object or the table (a fist if never)."""
+        lo, hi = np.full(5, -0.2), np.full(5, 1.6)
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            self.pose(T_world_hand, mid)
+            touching = np.array([self.distance(g, [self.object_geom, self.table_geom]) <= TOUCH_M
+                                 for g in self.rig.finger_geoms])
+            hi, lo = np.where(touching, mid, hi), np.where(touching, lo, mid)
+        return hi
+
+    def slide_to_touch(self, T_world_hand: np.ndarray, direction: np.ndarray, curl: np.ndarray, geoms: np.ndarray,
+                       gap_m: float, span_m: float = 0.25) -> np.ndarray:
+        """The hand moved along ``direction`` from ``T_world_hand - span_m * direction`` until ``geoms`` are
+        ``gap_m`` from the object."""
+        lo, hi = -span_m, span_m  # offsets along direction; the distance falls as the offset grows
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            self.pose(_translated(T_world_hand, mid * direction), curl)
+            if self.distance(geoms, [self.object_geom]) > gap_m:
+                lo = mid
+            else:
+                hi = mid
+        return _translated(T_world_hand, lo * direction)
+
+
+# ---------------------------------------------------------------------------------------------- tasks
+
+
+@dataclass(frozen=True)
+class _Grasp:
+    T_world_hand: np.ndarray  # (4, 4) at contact
+    curl: np.ndarray  # (5,)
+    backoff: np.ndarray  # (3,) world direction the hand came from (pregrasp side)
+
+
+def _grasp(fitter: _Fitter, hand: HandModel, obj: SceneObject, approach: np.ndarray,
+           rng: np.random.Generator) -> _Grasp:
+    """A power grasp of ``obj`` with the hand coming along ``approach`` (horizontal unit): from the side for
+    tall objects (thumb up), from above otherwise (palm down, fingers across the object's narrow side)."""
+    R_obj = Rotation.from_euler("z", obj.yaw).as_matrix()
+    ax, ay = R_obj[:, 0], R_obj[:, 1]
+    centre = np.asarray(obj.pos_m)
+    open_curl = np.full(5, -0.1)
+    if 2 * obj.half_size_m[2] >= SIDE_GRASP_MIN_HEIGHT_M * hand.length_scale:
+        palm_normal = np.cross(UP, approach) * (1.0 if hand.side == "right" else -1.0)
+        if obj.shape == "box":  # palm flat on a face
+            palm_normal = _snap(palm_normal, [ax, ay])
+        fingers = np.cross(palm_normal, UP) * (1.0 if hand.side == "right" else -1.0)  # thumb up
+        R = _frame(palm_normal, fingers) @ Rotation.from_euler("x", rng.uniform(-0.25, 0.05)).as_matrix()
+        anchor = hand.point((0.0, 0.012, 0.062))
+        low = (0.048 + 0.008) * hand.width_scale + abs(anchor[1]) + 0.008  # the little finger clears the table
+        height = min(max(obj.half_size_m[2], low), 2 * obj.half_size_m[2] - 0.01)
+        point = np.r_[centre[:2], height]
+        backoff = -palm_normal + 0.5 * UP
+    else:
+        narrow = ay if obj.half_size_m[0] >= obj.half_size_m[1] else ax  # the fingers wrap across it
+        round_ = obj.shape in ("sphere", "cylinder") or abs(obj.half_size_m[0] - obj.half_size_m[1]) < 0.005
+        fingers = approach if round_ else _snap(approach, [narrow])
+        R = _frame(-UP, fingers) @ Rotation.from_euler("y", rng.uniform(-0.15, 0.1)).as_matrix()
+        anchor = hand.point((0.0, -0.005, 0.07))
+        point = centre.copy()
+        backoff = UP - 0.3 * fingers
+    T = _pose(R, point - R @ anchor)
+    T = fitter.slide_to_touch(T, R[:, 0], open_curl, fitter.rig.palm_geoms, PALM_GAP_M)
+    return _Grasp(T, fitter.close_fingers(T), backoff / np.linalg.norm(backoff))
+
+
+def _push_direction(layout: SceneLayout, target: int, approach: np.ndarray, distance_m: float) -> np.ndarray | None:
+    """A horizontal push direction near ``approach`` whose path is free of other objects and stays on the table."""
+    obj = layout.objects[target]
+    start = np.asarray(obj.pos_m[:2])
+    base = math.atan2(approach[1], approach[0])
+    for k in (0, 1, -1, 2, -2, 3, -3):
+        u = _horizontal(base + 0.35 * k)
+        end = start + distance_m * u[:2]
+        (x_lo, x_hi), (y_lo, y_hi) = TABLE_REGION_M
+        if not (x_lo < end[0] < x_hi and y_lo < end[1] < y_hi):
+            continue
+        clear = True
+        for other in layout.objects:
+            if other is obj:
+                continue
+            p = np.asarray(other.pos_m[:2])
+            s = np.clip((p - start) @ u[:2], 0.0, distance_m + 0.08)  # the hand leads the object a little
+            if np.linalg.norm(p - (start + s * u[:2])) < obj.footprint_radius_m + other.footprint_radius_m + 0.03:
+                clear = False
+        if clear:
+            return u
+    return None
+
+
+def _free_place(layout: SceneLayout, target: int, rng: np.random.Generator) -> np.ndarray | None:
+    """A table spot (x, y) 0.1-0.25 m from the target's start, clear of the other objects."""
+    obj = layout.objects[target]
+    start = np.asarray(obj.pos_m[:2])
+    for _ in range(60):
+        xy = start + rng.uniform(0.1, 0.25) * _horizontal(rng.uniform(-math.pi, math.pi))[:2]
+        (x_lo, x_hi), (y_lo, y_hi) = TABLE_REGION_M
+        if not (x_lo < xy[0] < x_hi and y_lo < xy[1] < y_hi):
+            continue
+        if all(np.linalg.norm(xy - np.asarray(o.pos_m[:2])) > obj.footprint_radius_m + o.footprint_radius_m + 0.03
+               for o in layout.objects if o is not obj):
+            return xy
+    return None
+
+
+@dataclass(frozen=True)
+class _Key:
+    at: float  # share of the clip, 0..1
+    T_world_hand: np.ndarray
+    curl: np.ndarray
+
+
+def _rest(rng: np.random.Generator, T_near: np.ndarray, actor: np.ndarray) -> np.ndarray:
+    """Where the hand starts: back toward the actor and up from ``T_near``, turned a little."""
+    T = _translated(T_near, actor * rng.uniform(0.12, 0.22) + UP * rng.uniform(0.08, 0.14))
+    T[:3, :3] = Rotation.from_rotvec(rng.uniform(-0.3, 0.3, 3)).as_matrix() @ T[:3, :3]
+    return T
+
+
+def _task_keys(task: str, layout: SceneLayout, target: int, hand: HandModel, fitter: _Fitter, actor: np.ndarray,
+               rng: np.random.Generator) -> tuple[list[_Key], tuple[int, int] | None, str] | None:
+    """Key poses of ``task``; the keys between which the object moves with the hand ((grasp, release) or
+    (contact, end) as key indices), and how it moves (``attach`` or ``slide``). None when the task cannot be
+    done in this scene."""
+    obj = layout.objects[target]
+    relaxed, curl0 = np.full(5, 0.25), np.full(5, -0.15)
+    if task == "push":
+        distance = rng.uniform(0.06, 0.12)
+        u = _push_direction(layout, target, -actor, distance)
+        if u is None:
+            return None
+        fingers = -UP * math.cos(tilt := rng.uniform(0.35, 0.75)) + u * math.sin(tilt)
+        R = _frame(u - fingers * (u @ fingers) / (fingers @ fingers), fingers)
+        anchor = hand.point((0.0, -0.01, 0.13))
+        contact_point = np.asarray(obj.pos_m) + UP * 0.3 * obj.half_size_m[2]
+        curl = np.full(5, 0.15)
+        for _ in range(3):
+            T = fitter.slide_to_touch(_pose(R, contact_point - R @ anchor), u, curl, fitter.rig.geom_ids, TOUCH_M)
+            fitter.pose(T, curl)
+            deficit = TABLE_CLEARANCE_M - fitter.distance(fitter.rig.geom_ids, [fitter.table_geom])
+            if deficit <= 0:
+                break
+            contact_point = contact_point + UP * (deficit + 0.002)
+        pre = _translated(T, -0.06 * u + 0.05 * UP)
+        low = _translated(T, -0.05 * u)
+        end = _translated(T, distance * u)
+        keys = [_Key(0.0, _rest(rng, pre, actor), relaxed), _Key(0.32, pre, curl), _Key(0.42, low, curl),
+                _Key(0.5, T, curl), _Key(0.82, end, curl), _Key(1.0, _translated(end, -0.06 * u + 0.08 * UP), relaxed)]
+        return keys, (3, 4), "slide"
+    grasp = _grasp(fitter, hand, obj, -actor, rng)
+    pre = _translated(grasp.T_world_hand, 0.07 * grasp.backoff)
+    if task == "reach":
+        hover = grasp.T_world_hand
+        for step in range(1, 40):  # back off until clear of every object
+            hover = _translated(grasp.T_world_hand, 0.005 * step * grasp.backoff)
+            fitter.pose(hover, relaxed)
+            if fitter.hand_to(fitter.object_geoms) > REACH_CLEARANCE_M:
+                break
+        keys = [_Key(0.0, _rest(rng, pre, actor), relaxed), _Key(0.45, hover, curl0),
+                _Key(0.62, _translated(hover, rng.uniform(-0.01, 0.01, 3)), relaxed),
+                _Key(1.0, _rest(rng, pre, actor), relaxed)]
+        return keys, None, "none"
+    lift = rng.uniform(0.08, 0.15) + max(0.0, max(o.half_size_m[2] for o in layout.objects) * 2 - 0.06)
+    lifted = _translated(grasp.T_world_hand, lift * UP)
+    if task == "grasp_lift":
+        top = _about_vertical(lifted, np.asarray(obj.pos_m), rng.uniform(-0.3, 0.3), rng.uniform(-0.02, 0.02, 3))
+        keys = [_Key(0.0, _rest(rng, pre, actor), relaxed), _Key(0.36, pre, curl0),
+                _Key(0.48, grasp.T_world_hand, curl0), _Key(0.58, grasp.T_world_hand, grasp.curl),
+                _Key(0.85, lifted, grasp.curl), _Key(1.0, top, grasp.curl)]
+        return keys, (3, 5), "attach"
+    place = _free_place(layout, target, rng)
+    if place is None:
+        return None
+    yaw = rng.uniform(-0.5, 0.5)
+    shift = np.r_[place - np.asarray(obj.pos_m[:2]), 0.0]
+    placed = _about_vertical(grasp.T_world_hand, np.asarray(obj.pos_m), yaw, shift)
+    above = _translated(placed, lift * UP)
+    release_pre = _about_vertical(pre, np.asarray(obj.pos_m), yaw, shift)
+    keys = [_Key(0.0, _rest(rng, pre, actor), relaxed), _Key(0.26, pre, curl0), _Key(0.35, grasp.T_world_hand, curl0),
+            _Key(0.43, grasp.T_world_hand, grasp.curl), _Key(0.53, lifted, grasp.curl),
+            _Key(0.7, above, grasp.curl), _Key(0.8, placed, grasp.curl), _Key(0.87, placed, curl0),
+            _Key(1.0, _translated(release_pre, 0.04 * UP), relaxed)]
+    return keys, (3, 6), "attach"
+
+
+def _key_frames(keys: list[_Key], n_frames: int, rng: np.random.Generator) -> np.ndarray:
+    """Integer frame of each key (first 0, last n_frames - 1, inner ones jittered), strictly increasing."""
+    at = np.array([k.at for k in keys])
+    at[1:-1] += rng.uniform(-0.02, 0.02, len(keys) - 2)
+    frames = np.rint(at * (n_frames - 1)).astype(int)
+    for i in range(1, len(frames)):
+        frames[i] = max(frames[i], frames[i - 1] + 1)
+    for i in range(len(frames) - 2, -1, -1):  # keep the last key on the last frame
+        frames[i] = min(frames[i], frames[i + 1] - 1)
+    return frames
+
+
+def _interpolate(keys: list[_Key], frames: np.ndarray, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """Hand poses (T, 4, 4) and curls (T, 5): minimum-jerk between keys, rotations along the shortest arc."""
+    T_out, curl_out = np.empty((n_frames, 4, 4)), np.empty((n_frames, 5))
+    for t in range(n_frames):
+        i = min(int(np.searchsorted(frames, t, side="right")) - 1, len(keys) - 2)
+        tau = np.clip((t - frames[i]) / (frames[i + 1] - frames[i]), 0.0, 1.0)
+        w = tau ** 3 * (10 - 15 * tau + 6 * tau ** 2)
+        A, B = keys[i].T_world_hand, keys[i + 1].T_world_hand
+        relative = Rotation.from_matrix(A[:3, :3].T @ B[:3, :3]).as_rotvec()
+        T_out[t] = _pose(A[:3, :3] @ Rotation.from_rotvec(w * relative).as_matrix(),
+                         (1 - w) * A[:3, 3] + w * B[:3, 3])
+        curl_out[t] = (1 - w) * keys[i].curl + w * keys[i + 1].curl
+    return T_out, curl_out
+
+
+def _object_track(layout: SceneLayout, target: int, T_world_hand: np.ndarray, span: tuple[int, int] | None,
+                  how: str) -> np.ndarray:
+    """(T, N, 4, 4): objects at rest, the target moving with the hand between the frames of ``span``."""
+    n_frames = len(T_world_hand)
+    out = np.tile(np.stack([_object_pose(o) for o in layout.objects])[None], (n_frames, 1, 1, 1))
+    if span is None:
+        return out
+    start, stop = span
+    T0 = out[0, target]
+    for t in range(start, n_frames):
+        s = min(t, stop)
+        if how == "attach":
+            out[t, target] = T_world_hand[s] @ np.linalg.inv(T_world_hand[start]) @ T0
+        else:  # slide: the hand's horizontal displacement
+            out[t, target, :2, 3] = T0[:2, 3] + T_world_hand[s, :2, 3] - T_world_hand[start, :2, 3]
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- clips
+
+
+def _world(layout: SceneLayout, hand: HandModel, height: int, width: int) -> mujoco.MjModel:
+    """The scene with the hand attached (its names prefixed ``hand/``)."""
+    spec = build_world(layout, None, height, width)
+    spec.attach(mujoco.MjSpec.from_string(hand_xml(hand)), prefix=HAND_PREFIX, frame=spec.worldbody.add_frame())
+    return spec.compile()
+
+
+def _project(K: np.ndarray, T_world_cam: np.ndarray, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel coordinates (..., 2) and camera depth (...) of world points (T, M, 3) per camera pose (T, 4, 4)."""
+    cam = np.einsum("tji,tmj->tmi", T_world_cam[:, :3, :3], points_world - T_world_cam[:, None, :3, 3])
+    uv = cam @ K.T
+    return uv[..., :2] / np.maximum(uv[..., 2:], 1e-9), cam[..., 2]
+
+
+def _in_view(uv: np.ndarray, z: np.ndarray, height: int, width: int, margin: float = 0.0) -> np.ndarray:
+    return (z > 0.05) & (uv[..., 0] >= margin) & (uv[..., 0] <= width - 1 - margin) & (uv[..., 1] >= margin) & (
+        uv[..., 1] <= height - 1 - margin)
+
+
+def plan_clip(seed: int, index: int, cfg: HumanSimConfig) -> ClipPlan:
+    """Draw scene, hand, camera and task for clip ``index`` of ``seed`` and script the motion; draws again
+    until the hand is in view for most of the clip and the target object at its start and end."""
+    check_config(cfg)
+    rng = np.random.default_rng([seed, index])
+    for _ in range(MAX_ATTEMPTS):
+        layout = sample_layout(rng, cfg.scene)
+        task = cfg.tasks[int(rng.integers(len(cfg.tasks)))]
+        hand = sample_hand(rng, "left" if rng.random() < cfg.left_hand else "right", cfg.hand_length_scale)
+        camera = layout.cameras[1 if rng.random() < cfg.moving_camera else 0]
+        layout = replace(layout, cameras=(camera,))
+        candidates = [i for i, o in enumerate(layout.objects) if task != "push" or o.shape not in ("sphere", "capsule")]
+        if not candidates:
+            continue
+        target = candidates[int(rng.integers(len(candidates)))]
+        actor = _horizontal(camera.azimuth_start + math.pi + rng.uniform(-1.0, 1.0))  # where the person is
+        model = _world(layout, hand, cfg.height, cfg.width)
+        rig = HandRig(model, HAND_PREFIX)
+        planned = _task_keys(task, layout, target, hand, _Fitter(model, rig, layout.objects[target].name), actor, rng)
+        if planned is None:
+            continue
+        keys, span, how = planned
+        frames = _key_frames(keys, cfg.n_frames, rng)
+        T_world_hand, curl = _interpolate(keys, frames, cfg.n_frames)
+        T_world_object = _object_track(layout, target, T_world_hand, None if span is None else (
+            int(frames[span[0]]), int(frames[span[1]])), how)
+        T_world_cam = camera.poses(cfg.n_frames)
+        plan = ClipPlan(layout, hand, task, target, T_world_hand, curl, T_world_object, T_world_cam)
+        if _visible_enough(plan, model, rig, cfg):
+            return plan
+    raise H2RError(f"no clip with the hand in view after {MAX_ATTEMPTS} draws (seed {seed}, index {index}); "
+                   "widen the camera ranges of the scene configuration")
+
+
+def _visible_enough(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig, cfg: HumanSimConfig) -> bool:
+    K = intrinsics(plan.layout.cameras[0].fovy, cfg.height, cfg.width)
+    keypoints = _keypoints_world(plan, model, rig)
+    uv, z = _project(K, plan.T_world_cam, keypoints)
+    hand_seen = (_in_view(uv, z, cfg.height, cfg.width).sum(axis=1) >= 15).mean()
+    centres = plan.T_world_object[[0, -1], plan.target, :3, 3][:, None]  # (2, 1, 3)
+    uv_obj, z_obj = _project(K, plan.T_world_cam[[0, -1]], centres)
+    return bool(hand_seen >= cfg.min_hand_visible and _in_view(uv_obj, z_obj, cfg.height, cfg.width, 4.0).all())
+
+
+def _set_state(model: mujoco.MjModel, data: mujoco.MjData, rig: HandRig, plan: ClipPlan, t: int,
+               object_adr: list[int]) -> None:
+    data.qpos[:] = model.qpos0
+    for adr, T in zip(object_adr, plan.T_world_object[t]):
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T[:3, :3]).reshape(-1))
+        data.qpos[adr:adr + 3], data.qpos[adr + 3:adr + 7] = T[:3, 3], quat
+    rig.set_pose(data, plan.T_world_hand[t], finger_flex(plan.curl[t]))
+    mujoco.mj_forward(model, data)
+
+
+def _keypoints_world(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig) -> np.ndarray:
+    data = mujoco.MjData(model)
+    out = []
+    for T, curl in zip(plan.T_world_hand, plan.curl):
+        rig.set_pose(data, T, finger_flex(curl))
+        mujoco.mj_kinematics(model, data)
+        out.append(rig.keypoints_world(data))
+    return np.array(out)  # (T, 21, 3)
+
+
+def clip_text(plan: ClipPlan) -> str:
+    """A one-line description of the clip."""
+    thing = plan.layout.objects[plan.target].phrase.split(" ", 1)[1]
+    what = {"grasp_lift": f"grasps the {thing} and lifts it", "pick_place": f"picks up the {thing} and places it "
+            "elsewhere", "push": f"pushes the {thing} across the table", "reach": f"reaches toward the {thing}"}
+    return f"a {plan.hand.side} hand {what[plan.task]} on a {plan.layout.table} table"
+
+
+class _LabelCameras(SceneCameras):
+    """`SceneCameras` that also give each pixel's geom id, so that one render yields every mask."""
+
+    def geom_labels(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray) -> np.ndarray:
+        """(H, W) int: the geom each pixel shows, -1 where none."""
+        self.renderer.enable_segmentation_rendering()
+        self._place(data, index, T_world_cam)
+        seg = self.renderer.render()
+        self.renderer.disable_segmentation_rendering()
+        return np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1)
+
+
+def render_clip(plan: ClipPlan, cfg: HumanSimConfig) -> tuple[HandClip, SceneTruth]:
+    """Render a planned clip: RGB, depth, hand mask, keypoints and the object segmentation."""
+    layout, H, W = plan.layout, cfg.height, cfg.width
+    model = _world(layout, plan.hand, H, W)
+    rig = HandRig(model, HAND_PREFIX)
+    data = mujoco.MjData(model)
+    object_adr = [int(model.joint(SCENE_PREFIX + o.name).qposadr[0]) for o in layout.objects]
+    label_of_geom = np.zeros(model.ngeom + 1, dtype=np.uint8)  # geom id -> k + 1 for object k; index -1: none
+    for k, obj in enumerate(layout.objects):
+        label_of_geom[model.geom(SCENE_PREFIX + obj.name).id] = k + 1
+    cams = _LabelCameras(model, [SCENE_PREFIX + layout.cameras[0].name], H, W)
+    rgb, depth, mask, seg, keypoints = [], [], [], [], []
+    try:
+        for t, T_world_cam in enumerate(plan.T_world_cam):
+            _set_state(model, data, rig, plan, t, object_adr)
+            rgb.append(cams.rgb(data, 0, T_world_cam))
+            depth.append(cams.depth_m(data, 0, T_world_cam))
+            labels = cams.geom_labels(data, 0, T_world_cam)
+            mask.append(np.isin(labels, rig.geom_ids))
+            seg.append(label_of_geom[labels])
+            keypoints.append((rig.keypoints_world(data) - T_world_cam[:3, 3]) @ T_world_cam[:3, :3])
+    finally:
+        cams.close()
+    clip = HandClip(keypoints=np.array(keypoints), fps=cfg.fps, K=intrinsics(layout.cameras[0].fovy, H, W),
+                    image_size=(H, W), rgb=np.array(rgb), depth=np.array(depth), hand_mask=np.array(mask),
+                    side=plan.hand.side, T_world_cam=plan.T_world_cam, text=clip_text(plan))
+    truth = SceneTruth(scene_xml=build_world(layout, None, H, W).to_xml(),
+                       object_names=tuple(o.name for o in layout.objects), T_world_object=plan.T_world_object,
+                       object_seg=np.array(seg), task=plan.task)
+    return clip, truth
+
+
+def simulate_clip(seed: int, index: int, cfg: HumanSimConfig = HumanSimConfig()) -> tuple[HandClip, SceneTruth]:
+    """Clip ``index`` of the set with master ``seed``: same arguments, bit-identical arrays."""
+    return render_clip(plan_clip(seed, index, cfg), cfg)
