@@ -43,7 +43,7 @@ def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
                            "save plain numeric/string arrays with np.savez") from None
         raise H2RError(f"{path}: not a readable .npz file ({exc})") from None
     except (OSError, zipfile.BadZipFile, EOFError) as exc:
-        raise H2RError(f"{path}: not a readable .npz file ({exc})") from None
+        raise H2RError(f"{path}: not a readable .npz file ({str(exc)[:160]})") from None
 
 
 def check_writable(path: str | os.PathLike) -> None:

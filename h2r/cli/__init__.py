@@ -95,7 +95,10 @@ def main(argv: list[str] | None = None) -> int:
     except PARSE_ERRORS + _optional_parse_errors() as exc:
         print(f"{prefix}: error: {parse_error_message(exc)}", file=sys.stderr)
         return EXIT_USAGE
-    except Exception as exc:  # a bug: say so in one line; -v shows where
+    except Exception as exc:  # a bug, unless a file reader raised it: say so in one line; -v shows where
+        if isinstance(exc, (ValueError, TypeError, KeyError)) and _raised_by_a_file_reader(exc):
+            print(f"{prefix}: error: {parse_error_message(exc)}", file=sys.stderr)
+            return EXIT_USAGE
         if args.verbose:
             raise
         print(f"{prefix}: internal error: {type(exc).__name__}: {_one_line(exc)} (rerun with -v for the "
@@ -114,8 +117,11 @@ def os_error_message(exc: OSError) -> str:
 def parse_error_message(exc: BaseException) -> str:
     """One line for a damaged file: the file (when known), why it does not parse, what to do."""
     name = _file_in_traceback(exc)
-    why = f"{type(exc).__name__}: {_one_line(exc)}" if _one_line(exc) else type(exc).__name__
     where = f"{name}: " if name else "a file it reads "
+    if "pickle" in str(exc).lower():
+        return f"{where}is not a file of plain arrays (it would need unpickling, which h2r never does); rewrite it " \
+               "with the h2r command that made it"
+    why = f"{type(exc).__name__}: {_one_line(exc)[:160]}" if _one_line(exc) else type(exc).__name__
     return f"{where}is damaged or not in the expected format ({why}); rewrite it with the h2r command that made it"
 
 
@@ -127,6 +133,18 @@ def _optional_parse_errors() -> tuple[type[BaseException], ...]:
     if "safetensors" in sys.modules:
         errors.append(sys.modules["safetensors"].SafetensorError)
     return tuple(errors)
+
+
+_FILE_READERS = ("/numpy/lib/", "/json/", "/zipfile", "/yaml/", "/safetensors/")  # parsers of file contents
+
+
+def _raised_by_a_file_reader(exc: BaseException) -> bool:
+    """Whether ``exc`` comes from inside a file parser (numpy's np.load, zipfile, json, yaml, safetensors)."""
+    tb = exc.__traceback__
+    while tb is not None and tb.tb_next is not None:
+        tb = tb.tb_next
+    return tb is not None and any(part in tb.tb_frame.f_code.co_filename.replace(os.sep, "/")
+                                  for part in _FILE_READERS)
 
 
 def _file_in_traceback(exc: BaseException) -> str | None:

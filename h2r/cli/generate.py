@@ -34,8 +34,8 @@ def run(args: argparse.Namespace) -> int:
 
     check_writable(args.output)
     meta = Path(args.streams) / "meta.json"
-    if meta.is_file():
-        load_json(meta)  # a damaged meta.json named here: load_streams does not
+    if meta.is_file() and not isinstance(load_json(meta), dict):  # named here: load_streams does not
+        raise H2RError(f"{meta}: not a streams meta.json (a JSON object); write the bundle again with `h2r render`")
     bundle = load_streams(args.streams)
     model = load_checkpoint(args.model)
     if model.layout.uses_state:

@@ -150,9 +150,7 @@ def _keypoints(keypoints: Any) -> np.ndarray:
         raise H2RError(f"keypoints must have shape (T, 21, 3), got {keypoints.shape}")
     if keypoints.shape[0] == 0:
         raise H2RError("the clip is empty (0 frames); a hand clip needs at least one frame")
-    if not np.issubdtype(keypoints.dtype, np.number):
-        raise H2RError(f"keypoints must be numeric, got {keypoints.dtype}")
-    keypoints = keypoints.astype(np.float64)
+    keypoints = _real(keypoints, "keypoints")
     if np.isinf(keypoints).any():
         raise H2RError("keypoints contain infinite values; mark unseen keypoints with NaN")
     seen = keypoints[np.isfinite(keypoints)]
@@ -204,8 +202,16 @@ def _fps(fps: Any) -> float:
     return fps
 
 
+def _real(values: Any, name: str) -> np.ndarray:
+    """``values`` as float64, refusing anything but real numbers (strings, booleans, complex, objects)."""
+    values = np.asarray(values)
+    if values.dtype.kind not in "iuf":
+        raise H2RError(f"{name} must be real numbers, got {values.dtype}")
+    return values.astype(np.float64)
+
+
 def _intrinsics(K: Any) -> np.ndarray:
-    K = np.asarray(K, dtype=np.float64)
+    K = _real(K, "K")
     if K.shape != (3, 3):
         raise H2RError(f"K must be a 3x3 intrinsics matrix, got shape {K.shape}")
     if not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
@@ -258,7 +264,7 @@ def _side(side: Any) -> str:
 def _poses(T_world_cam: Any, num_frames: int) -> np.ndarray:
     if T_world_cam is None:
         return np.repeat(np.eye(4)[None], num_frames, axis=0)
-    poses = np.asarray(T_world_cam, dtype=np.float64)
+    poses = _real(T_world_cam, "T_world_cam")
     if poses.shape != (num_frames, 4, 4):
         raise H2RError(f"T_world_cam must have shape ({num_frames}, 4, 4), got {poses.shape}")
     if not np.isfinite(poses).all() or not np.allclose(poses[:, 3], (0.0, 0.0, 0.0, 1.0)):
@@ -269,7 +275,7 @@ def _poses(T_world_cam: Any, num_frames: int) -> np.ndarray:
 def _scalar(value: np.ndarray, name: str) -> float:
     if np.asarray(value).size != 1:
         raise H2RError(f"{name} must be a single number, got shape {np.asarray(value).shape}")
-    return float(np.asarray(value).reshape(()))
+    return float(_real(value, name).reshape(()))
 
 
 def _string(value: np.ndarray, name: str) -> str:
