@@ -74,7 +74,7 @@ def sample_hand(rng: np.random.Generator, side: str, length_scale: tuple[float, 
 
 
 def _vec(values) -> str:
-    return " ".join(f"{float(v):.6g}" for v in values)
+    return " ".join(f"{float(v):.10g}" for v in values)
 
 
 def _quat(R: np.ndarray) -> np.ndarray:
@@ -87,11 +87,11 @@ def _finger_xml(name: str, lengths, radius: float, axis: np.ndarray, depth: int 
     """Nested phalanx bodies along their local z; each flexes about ``axis`` and carries a tapered capsule."""
     length = lengths[depth]
     inner = (_finger_xml(name, lengths, radius, axis, depth + 1, length) if depth + 1 < len(lengths)
-             else f'<site name="{name}_tip" pos="0 0 {length:.6g}" size="0.002"/>')
-    return (f'<body name="{name}_{depth + 1}" pos="0 0 {offset:.6g}">'
+             else f'<site name="{name}_tip" pos="0 0 {length:.10g}" size="0.002"/>')
+    return (f'<body name="{name}_{depth + 1}" pos="0 0 {offset:.10g}">'
             f'<joint name="{name}_flex{depth}" axis="{_vec(axis)}" range="-0.5 2.0"/>'
-            f'<geom name="{name}_geom{depth}" type="capsule" fromto="0 0 0 0 0 {length:.6g}" '
-            f'size="{radius * (1.0 - 0.08 * depth):.6g}" material="skin"/>{inner}</body>')
+            f'<geom name="{name}_geom{depth}" type="capsule" fromto="0 0 0 0 0 {length:.10g}" '
+            f'size="{radius * (1.0 - 0.08 * depth):.10g}" material="skin"/>{inner}</body>')
 
 
 def _thumb_mount(hand: HandModel) -> tuple[np.ndarray, np.ndarray]:
@@ -123,13 +123,13 @@ def hand_xml(hand: HandModel) -> str:
   </asset>
   <worldbody><body name="hand"><freejoint name="root"/>
     <site name="wrist" pos="0 0 0" size="0.002"/>
-    <geom name="palm" type="ellipsoid" pos="0 0 {0.048 * s_len:.6g}" size="{_vec(palm)}" material="skin"/>
+    <geom name="palm" type="ellipsoid" pos="0 0 {0.048 * s_len:.10g}" size="{_vec(palm)}" material="skin"/>
     <geom name="palm_knuckles" type="capsule" fromto="{_vec(hand.point((0, 0.019, 0.082)))} \
-{_vec(hand.point((0, -0.039, 0.074)))}" size="{0.014 * s_wid:.6g}" material="skin"/>
+{_vec(hand.point((0, -0.039, 0.074)))}" size="{0.014 * s_wid:.10g}" material="skin"/>
     <geom name="wrist" type="ellipsoid" pos="0 0 0" size="{_vec(np.array([0.017, 0.029, 0.035]) * s_wid)}" \
 material="skin"/>
-    <geom name="forearm" type="capsule" fromto="0 0 {-0.055 * s_len:.6g} 0 0 {-(0.055 + FOREARM_LENGTH_M) * s_len:.6g}" \
-size="{FOREARM_RADIUS_M * s_wid:.6g}" material="sleeve"/>
+    <geom name="forearm" type="capsule" fromto="0 0 {-0.055 * s_len:.10g} 0 0 {-(0.055 + FOREARM_LENGTH_M) * s_len:.10g}" \
+size="{FOREARM_RADIUS_M * s_wid:.10g}" material="sleeve"/>
     {fingers}{thumb}
   </body></worldbody>
 </mujoco>"""

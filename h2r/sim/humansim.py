@@ -11,8 +11,14 @@ camera (sometimes its moving one), and a clip comes with its `SceneTruth`: the h
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import math
-from dataclasses import dataclass, field, replace
+import multiprocessing
+import os
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -20,7 +26,9 @@ from scipy.spatial.transform import Rotation
 
 from h2r.errors import H2RError
 from h2r.formats.hand_clip import HandClip
-from h2r.formats.scene_truth import SceneTruth
+from h2r.formats.scene_truth import SceneTruth, save_simulated_clip
+from h2r.io import atomic_dir, save_json
+from h2r.provenance import provenance
 from h2r.sim.camera import SceneCameras, intrinsics
 from h2r.sim.human_hand import HandModel, HandRig, finger_flex, hand_xml, sample_hand
 from h2r.sim.scene import SCENE_PREFIX, SHAPES, SceneConfig, SceneLayout, SceneObject, build_world, sample_layout
@@ -35,6 +43,7 @@ REACH_CLEARANCE_M = 0.03  # reach: the hand stays this far from every object
 SIDE_GRASP_MIN_HEIGHT_M = 0.072  # objects at least this tall (times the hand length scale) are grasped from the side
 TABLE_REGION_M = ((-0.1, 0.8), (-0.45, 0.45))  # where placed and pushed objects may end up (x, y)
 MAX_ATTEMPTS = 40
+SUMMARY_FILE = "summary.json"
 
 
 @dataclass(frozen=True)
@@ -56,9 +65,9 @@ class HumanSimConfig:
 def check_config(cfg: HumanSimConfig) -> None:
     """Raise a one-line `H2RError` for a configuration no clip can be made with."""
     if min(cfg.height, cfg.width) < 16:
-        raise H2RError(f"image size must be at least 16x16, got {cfg.height}x{cfg.width}")
+        raise H2RError(f"image size (--size) must be at least 16x16, got {cfg.height}x{cfg.width}")
     if cfg.n_frames < 16:
-        raise H2RError(f"a clip needs at least 16 frames for its task's phases, got {cfg.n_frames}")
+        raise H2RError(f"a clip needs at least 16 frames (--frames) for its task phases, got {cfg.n_frames}")
     if not (math.isfinite(cfg.fps) and cfg.fps > 0):
         raise H2RError(f"fps must be a positive number, got {cfg.fps}")
     unknown = [t for t in cfg.tasks if t not in TASKS]
@@ -524,3 +533,74 @@ def render_clip(plan: ClipPlan, cfg: HumanSimConfig) -> tuple[HandClip, SceneTru
 def simulate_clip(seed: int, index: int, cfg: HumanSimConfig = HumanSimConfig()) -> tuple[HandClip, SceneTruth]:
     """Clip ``index`` of the set with master ``seed``: same arguments, bit-identical arrays."""
     return render_clip(plan_clip(seed, index, cfg), cfg)
+
+
+# ---------------------------------------------------------------------------------------------- datasets
+
+
+def clip_name(index: int) -> str:
+    return f"clip_{index:05d}"
+
+
+def clip_summary(plan: ClipPlan, truth: SceneTruth) -> dict[str, Any]:
+    """What summary.json says of one clip."""
+    moved = truth.moved
+    moving_pixels = np.isin(truth.object_seg, np.flatnonzero(moved) + 1)  # (T, H, W)
+    camera = plan.layout.cameras[0]
+    return {"task": plan.task, "side": plan.hand.side, "hand_length_scale": round(plan.hand.length_scale, 4),
+            "objects": len(plan.layout.objects), "target": plan.layout.objects[plan.target].name,
+            "moved": [n for n, m in zip(truth.object_names, moved) if m], "table": plan.layout.table,
+            "camera": camera.name, "camera_distance_m": round(camera.distance_m, 4),
+            "moving_object_pixel_share": float(moving_pixels.mean()),
+            "moving_object_px_per_frame": float(moving_pixels.sum(axis=(1, 2)).mean())}
+
+
+def _make_clip(seed: int, index: int, cfg: HumanSimConfig, out_dir: str) -> dict[str, Any]:
+    plan = plan_clip(seed, index, cfg)
+    clip, truth = render_clip(plan, cfg)
+    save_simulated_clip(Path(out_dir) / f"{clip_name(index)}.npz", clip, truth)
+    return {"name": clip_name(index), **clip_summary(plan, truth)}
+
+
+def generate_clips(out_dir: str | os.PathLike, n_clips: int, seed: int = 0, cfg: HumanSimConfig = HumanSimConfig(),
+                   workers: int = 1, on_clip: Callable[[dict[str, Any]], None] | None = None,
+                   overwrite: bool = False) -> dict[str, Any]:
+    """Write clips ``0..n_clips-1`` (``clip_00000.npz`` ...) and ``summary.json`` to ``out_dir``; return the summary.
+
+    Clip i depends only on (seed, i, cfg), whatever the number of workers. The folder appears only when
+    complete (a non-empty ``out_dir`` is an error unless ``overwrite``, which replaces it).
+    """
+    if n_clips < 1:
+        raise H2RError(f"--clips must be at least 1 (got {n_clips})")
+    if workers < 1:
+        raise H2RError(f"--workers must be at least 1 (got {workers})")
+    check_config(cfg)
+    clips: list[dict[str, Any]] = []
+    with atomic_dir(out_dir, overwrite) as out:
+        jobs = [(seed, i, cfg, str(out)) for i in range(n_clips)]
+        if workers == 1:
+            results: Iterable[dict[str, Any]] = (_make_clip(*job) for job in jobs)
+        else:
+            pool = cf.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+            results = (f.result() for f in cf.as_completed([pool.submit(_make_clip, *job) for job in jobs]))
+        try:
+            for result in results:
+                clips.append(result)
+                if on_clip:
+                    on_clip(result)
+        finally:
+            if workers > 1:
+                pool.shutdown(cancel_futures=True)
+        clips.sort(key=lambda c: c["name"])
+        summary = {"seed": seed, "config": asdict(cfg), "clips": clips, "totals": _totals(clips),
+                   "provenance": provenance()}
+        save_json(out / SUMMARY_FILE, summary)
+    return summary
+
+
+def _totals(clips: list[dict[str, Any]]) -> dict[str, Any]:
+    return {"clips": len(clips), "tasks": {t: sum(c["task"] == t for c in clips) for t in TASKS},
+            "sides": {s: sum(c["side"] == s for c in clips) for s in ("right", "left")},
+            "moving_object_pixel_share": float(np.mean([c["moving_object_pixel_share"] for c in clips])),
+            "moving_object_px_per_frame": float(np.mean([c["moving_object_px_per_frame"] for c in clips])),
+            "camera_distance_m": float(np.mean([c["camera_distance_m"] for c in clips]))}

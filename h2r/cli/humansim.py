@@ -1,0 +1,39 @@
+"""``h2r humansim``: simulated human hand clips with ground-truth scenes (for `h2r score`)."""
+
+from __future__ import annotations
+
+import argparse
+
+from h2r.cli._common import nonnegative_int, parse_size, positive_float, positive_int, progress_bar
+from h2r.sim.humansim import TASKS, HumanSimConfig, check_config, generate_clips
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("humansim", help="generate simulated human hand clips with ground truth (MuJoCo)",
+                              description="A kinematic human hand grasps and lifts, picks and places, pushes or "
+                                          "reaches for objects in randomised table-top scenes. Each clip is a hand "
+                                          "clip .npz that also holds the hand-free scene as MJCF, the object poses "
+                                          "and their segmentation.")
+    p.add_argument("-o", "--output", required=True, help="output folder (clip_00000.npz ... and summary.json)")
+    p.add_argument("--clips", type=positive_int, required=True, help="number of clips")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="master seed (clip i depends only on seed and i)")
+    p.add_argument("--size", type=parse_size, default=(240, 416), metavar="HxW", help="image size (default 240x416)")
+    p.add_argument("--frames", type=positive_int, default=81, help="frames per clip (default 81)")
+    p.add_argument("--fps", type=positive_float, default=16.0, help="frames per second (default 16)")
+    p.add_argument("--tasks", nargs="+", choices=TASKS, default=list(TASKS), help="tasks to draw from (default all)")
+    p.add_argument("--workers", type=positive_int, default=1, help="parallel processes (default 1)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output folder")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = HumanSimConfig(height=args.size[0], width=args.size[1], n_frames=args.frames, fps=args.fps,
+                         tasks=tuple(dict.fromkeys(args.tasks)))
+    check_config(cfg)
+    with progress_bar(args.clips, "humansim", unit="clip") as bar:
+        summary = generate_clips(args.output, args.clips, args.seed, cfg, args.workers,
+                                 on_clip=lambda _: bar.update(1), overwrite=args.overwrite)
+    totals = summary["totals"]
+    print(f"wrote {totals['clips']} clips to {args.output} (moving objects cover "
+          f"{100 * totals['moving_object_pixel_share']:.2f} % of the pixels)")
+    return 0
