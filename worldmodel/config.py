@@ -102,6 +102,7 @@ class TrainConfig:
     fsdp: bool = False         # FSDP2 sharding under torchrun (big backbone)
 
     def __post_init__(self) -> None:
+        _finite(self)
         _at_least(self, 1, "steps", "batch_size", "grad_accum", "log_every", "eval_every", "ckpt_every",
                   "sample_every", "sample_steps")
         _at_least(self, 0, "warmup_steps", "grad_clip", "weight_decay")
@@ -114,6 +115,14 @@ class TrainConfig:
             raise WorldModelError(f"moving_weight must be > 0 (1 weights every pixel alike), got {self.moving_weight}")
         if not self.logit_std >= 0:
             raise WorldModelError(f"logit_std must be >= 0 (0 trains at one noise level), got {self.logit_std}")
+
+
+def _finite(cfg: Any) -> None:
+    for f in dataclasses.fields(cfg):
+        value = getattr(cfg, f.name)
+        values = value if isinstance(value, tuple) else (value,)
+        if any(isinstance(v, float) and not math.isfinite(v) for v in values):
+            raise WorldModelError(f"{f.name} must be finite, got {value}")
 
 
 def _at_least(cfg: Any, low: float, *names: str) -> None:

@@ -75,11 +75,3 @@ def positive_float(text: str) -> float:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be greater than 0, got {text!r}")
     return value
-
-
-def nonnegative_float(text: str) -> float:
-    """An argparse type: a finite number >= 0 (standard deviations)."""
-    value = _number(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be 0 or more, got {text!r}")
-    return value

@@ -7,14 +7,7 @@ import contextlib
 import os
 from pathlib import Path
 
-from h2r.cli._common import (
-    finite_float,
-    nonnegative_float,
-    nonnegative_int,
-    positive_float,
-    positive_int,
-    progress_bar,
-)
+from h2r.cli._common import finite_float, nonnegative_int, positive_int, progress_bar
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -30,15 +23,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=positive_int, help="training steps (tiny default: 1000, 30-60 min on 2 cores)")
     p.add_argument("--layout", choices=("mesh", "mesh_depth", "state"), help="conditioning layout (default mesh_depth)")
     p.add_argument("--batch-size", type=positive_int, help="clips per step and process")
-    p.add_argument("--lr", type=positive_float, help="peak learning rate")
+    p.add_argument("--lr", type=float, help="peak learning rate")
     p.add_argument("--seed", type=nonnegative_int, help="seed of data order, noise and initialisation")
-    p.add_argument("--moving-weight", type=positive_float, metavar="W",
+    p.add_argument("--moving-weight", type=float, metavar="W",
                    help="loss weight of moving-object pixels, where the target differs from the static frame "
                         "outside the rendered robot (default 1: every pixel alike)")
     p.add_argument("--logit-mean", type=finite_float, metavar="M",
                    help="mean of the logit-normal training noise levels (default 0; large M trains only near pure "
                         "noise, i.e. a regression to the mean video)")
-    p.add_argument("--logit-std", type=nonnegative_float, metavar="S", help="its standard deviation (default 1)")
+    p.add_argument("--logit-std", type=float, metavar="S", help="its standard deviation (default 1)")
     p.add_argument("--ckpt-every", type=positive_int, help="steps between checkpoints")
     p.add_argument("--threads", type=positive_int, help="CPU threads for torch (default: torch's choice; on a CPU shared with other jobs "
                         "1 is often several times faster)")
