@@ -5,6 +5,10 @@ fixed camera's first frame repeated, as the paper does for DROID; a moving camer
 scene as it is at the window's first frame), the scene depth (in that state too), the robot streams rendered
 from the chosen signal (nominal / raw / logged) and the per-frame state vector (ee xyz + roll-pitch-yaw +
 hand joints, from the signal's forward kinematics).
+
+``summary.json`` also reports how much of the clips the moving objects cover (``moving_objects``, from the
+episodes' per-camera object segmentation): an object moves in a clip when it leaves its pose at the clip's first
+frame (``h2r.formats.scene_truth.SceneTruth.moved``); its pixels are counted at the clip size (area coverage).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import numpy as np
 
 from h2r.conditioning import model_conditions
 from h2r.errors import H2RError
+from h2r.formats.scene_truth import SceneTruth
 from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
 from h2r.provenance import provenance
@@ -76,6 +81,32 @@ def signal_trajectory(robot: Any, ep: dict[str, np.ndarray], signal: str, start:
                               ep["qvel"][start] if "qvel" in ep else None, timestep)
 
 
+def moving_object_coverage(ep: dict[str, np.ndarray], cam: str, start: int, frames: int, height: int,
+                           width: int) -> np.ndarray | None:
+    """Per frame of a clip, the pixels (area coverage at ``height`` x ``width``) showing an object that moves in
+    the clip; None for an episode without object segmentation."""
+    if f"{cam}.object_seg" not in ep:
+        return None
+    window = slice(start, start + frames)
+    truth = SceneTruth(scene_xml=str(ep["scene_xml"]), object_names=tuple(str(o) for o in ep["object_names"]),
+                       T_world_object=ep["T_world_object"][window], object_seg=ep[f"{cam}.object_seg"][window],
+                       task=str(ep.get("task", "")))
+    mask = np.isin(truth.object_seg, 1 + np.nonzero(truth.moved)[0]).astype(np.float32)  # (F, H, W)
+    return resize_frames(mask, height, width).sum(axis=(1, 2))
+
+
+def _coverage_summary(px_per_frame: list[np.ndarray], height: int, width: int) -> dict[str, Any] | None:
+    """Moving-object pixels over the training clips: their share of all pixels, and the mean per frame of the
+    clips in which an object moves."""
+    if not px_per_frame:
+        return None
+    moving = [px for px in px_per_frame if px.sum() > 0]
+    all_px = np.concatenate(px_per_frame)
+    return {"split": "train", "size": [height, width], "clips": len(px_per_frame),
+            "clips_with_moving_objects": len(moving), "pixel_share": float(all_px.sum() / (all_px.size * height * width)),
+            "px_per_frame_where_moving": float(np.concatenate(moving).mean()) if moving else 0.0}
+
+
 def _window(frames: np.ndarray, start: int, n: int) -> np.ndarray:
     """Frames ``start..start+n`` of a per-frame stream, or its single frame repeated."""
     return np.repeat(frames[:1], n, axis=0) if len(frames) == 1 else frames[start:start + n]
@@ -102,12 +133,14 @@ def episode_clips(robot: Any, ep: dict[str, np.ndarray], name: str, cfg: Prepare
                 static, scene_depth = _static_context(ep, scene, cam, moving, start, F)
                 conditions, state = model_conditions(robot, q, T_cam_base, camera, static, scene_depth,
                                                      cfg.height, cfg.width, T_world_cam)
+                coverage = moving_object_coverage(ep, cam, start, F, cfg.height, cfg.width)
                 clips.append(dict(name=clip_name(name, cam, start),
                                   video=resize_frames(rgb[start:start + F], cfg.height, cfg.width),
                                   static_rgb=conditions["static_rgb"], robot_rgb=conditions["robot_rgb"],
                                   eef_depth=conditions["eef_depth"], scene_depth=conditions.get("scene_depth"),
                                   state=state, text=str(ep.get("text", "")),
-                                  split=split_of(name, cfg.heldout_fraction), episode=name))
+                                  split=split_of(name, cfg.heldout_fraction), episode=name,
+                                  moving_object_px=coverage))
     finally:
         if scene is not None:
             scene.close()
@@ -135,13 +168,14 @@ def prepare_clips(episodes_dir: str | os.PathLike, out_dir: str | os.PathLike, c
 
     ``on_episode(name, total)`` is called after each episode, with the number of episodes. Episodes shorter
     than ``cfg.frames`` are skipped and listed. The folder appears only when complete (a non-empty
-    ``out_dir`` is an error unless ``overwrite``, which replaces it). The summary records the library
+    ``out_dir`` is an error unless ``overwrite``, which replaces it). The summary records the moving-object
+    coverage of the training clips (``moving_objects``, None without object segmentation) and the library
     versions that made the clips (``provenance``).
     """
     paths = sorted(Path(episodes_dir).glob("*.npz"))
     if not paths:
         raise H2RError(f"{episodes_dir}: no episode .npz files; make some with `h2r simdata`")
-    written, skipped = [], []
+    written, skipped, coverage = [], [], []
     with atomic_dir(out_dir, overwrite) as out:
         for path in paths:
             ep = load_episode(path)
@@ -150,12 +184,18 @@ def prepare_clips(episodes_dir: str | os.PathLike, out_dir: str | os.PathLike, c
                                 "reason": f"shorter than --frames {cfg.frames}"})
             else:
                 for clip in episode_clips(robot_loader(str(ep["robot"])), ep, path.stem, cfg):
-                    name = clip.pop("name")
+                    name, px = clip.pop("name"), clip.pop("moving_object_px")
                     save_clip(out / f"{name}.npz", **clip)
-                    written.append({"clip": name, "episode": path.stem, "split": clip["split"]})
+                    entry = {"clip": name, "episode": path.stem, "split": clip["split"]}
+                    if px is not None:
+                        entry["moving_object_share"] = float(px.mean() / (cfg.height * cfg.width))
+                        if clip["split"] == "train":
+                            coverage.append(px)
+                    written.append(entry)
             if on_episode:
                 on_episode(path.stem, len(paths))
         summary = {"signal": cfg.signal, "frames": cfg.frames, "size": [cfg.height, cfg.width],
-                   "clips": written, "skipped": skipped, "provenance": provenance()}
+                   "clips": written, "skipped": skipped,
+                   "moving_objects": _coverage_summary(coverage, cfg.height, cfg.width), "provenance": provenance()}
         save_json(out / SUMMARY_FILE, summary)
     return summary

@@ -1,4 +1,4 @@
-"""The robot inside a compiled MuJoCo world: its joints, actuators and geoms, found by name."""
+"""The robot inside a compiled MuJoCo world: its joints, actuators and finger bodies, found by name."""
 
 from __future__ import annotations
 
@@ -11,7 +11,11 @@ from h2r.errors import H2RError
 
 
 class RobotBinding:
-    """Reads and writes the robot's independent joints (order of ``robot.joint_names``) in a MuJoCo world."""
+    """Reads and writes the robot's independent joints (order of ``robot.joint_names``) in a MuJoCo world.
+
+    ``ee_body`` is the body that carries the ee frame; ``finger_bodies`` the bodies of each finger, in the order
+    of ``robot.fingertip_frames`` (the thumb first).
+    """
 
     def __init__(self, model: mujoco.MjModel, robot: Any, prefix: str):
         self.robot, self.prefix = robot, prefix
@@ -25,6 +29,17 @@ class RobotBinding:
         self.actuator_ids = np.array([self._actuator_of(model, j, n) for j, n in zip(joint_ids, robot.joint_names)])
         self.all_joints = {n[len(prefix):]: model.jnt_qposadr[model.joint(n).id]
                            for n in names if n.startswith(prefix)}
+        self.ee_body = int(model.site(prefix + robot.ee_frame).bodyid[0])
+        self.finger_bodies = [self._finger(model, int(model.site(prefix + f).bodyid[0]))
+                              for f in robot.fingertip_frames]
+
+    def _finger(self, model: mujoco.MjModel, tip_body: int) -> frozenset[int]:
+        """Bodies of one finger: from its tip's body up to, not including, the ee's body."""
+        bodies = []
+        while tip_body not in (self.ee_body, 0):
+            bodies.append(tip_body)
+            tip_body = int(model.body_parentid[tip_body])
+        return frozenset(bodies)
 
     @staticmethod
     def _actuator_of(model: mujoco.MjModel, joint_id: int, name: str) -> int:

@@ -1,13 +1,22 @@
 """One simulated robot episode: scripted task, physics, camera renders and the robot-free scene.
 
-Arrays (the DESIGN.md robot-episode contract; T frames at ``fps``):
-``actions (T, nq)`` joint targets (``actions[t]`` is held from frame t to t+1), ``q``/``qvel (T, nq)``
-logged joint states at frame times, ``contact (T,)`` the robot touched the scene since the previous frame,
-``T_world_object (T, N, 4, 4)``, ``T_world_base (4, 4)``, and per camera ``c`` (names in ``cameras``): ``c.rgb (T, H, W, 3) uint8``, ``c.robot_mask (T, H, W) bool`` (MuJoCo segmentation
-of the robot geoms), ``c.K (3, 3)``, ``c.T_world_cam (T, 4, 4)`` and ``c.T_cam_base (T, 4, 4)`` (OpenCV),
-``c.static_rgb (S, H, W, 3)`` and ``c.scene_depth_m (S, H, W)`` rendered without the robot, objects at
-their start poses (S = 1 for a fixed camera, T for a moving one), ``c.moving``, and ``scene_xml``: the
-robot-free world as MJCF, to render the scene in any later state (``h2r.sim.context``).
+Arrays (the DESIGN.md robot-episode contract; T frames at ``fps``, N objects):
+``actions (T, nq)`` joint targets (``actions[t]`` is held from frame t to t+1), ``grip (T,)`` the commanded hand
+closure (0 open, 1 closed), ``q``/``qvel (T, nq)`` logged joint states at frame times, ``contact (T,)`` the robot
+touched the scene since the previous frame, ``grasp_weld (T, N)`` the grasp weld (below) holds object k from
+frame t to t+1, ``T_world_object (T, N, 4, 4)``, ``T_world_base (4, 4)``, and per camera ``c`` (names in
+``cameras``): ``c.rgb (T, H, W, 3) uint8``, ``c.robot_mask (T, H, W) bool`` (MuJoCo segmentation of the robot
+geoms), ``c.object_seg (T, H, W) uint8`` (``k + 1`` where object k is seen, 0 elsewhere), ``c.K (3, 3)``,
+``c.T_world_cam (T, 4, 4)`` and ``c.T_cam_base (T, 4, 4)`` (OpenCV), ``c.static_rgb (S, H, W, 3)`` and
+``c.scene_depth_m (S, H, W)`` rendered without the robot, objects at their start poses (S = 1 for a fixed
+camera, T for a moving one), ``c.moving``, and ``scene_xml``: the robot-free world as MJCF, to render the
+scene in any later state (``h2r.sim.context``).
+
+Grasp weld (stated, and recorded in ``grasp_weld``): the world holds one inactive MuJoCo weld (``mjEQ_WELD``)
+per object between the robot's ee body and the object. In a grasp task, while the hand is commanded closed
+(``grip >= 0.5``), object k's weld switches on once the thumb and at least one other finger touch it; it keeps
+the relative pose of that moment and switches off when the command opens the hand. Fingers alone cannot hold
+an object through the position-controlled, force-limited hand models, so the weld stands in for friction.
 """
 
 from __future__ import annotations
@@ -30,14 +39,15 @@ from h2r.sim.scene import (
     robot_geom_ids,
     sample_layout,
 )
-from h2r.sim.tasks import TASKS, TaskScripter, script_task
+from h2r.sim.tasks import GRIP_CLOSED, TASKS, TaskScripter, script_task
 
 SETTLE_S = 0.25
+WELD_PREFIX = "grasp_weld/"
 
 
 @dataclass(frozen=True)
 class EpisodeConfig:
-    """Episode length, rate, image size and the randomisation ranges."""
+    """Episode length, rate, image size, the randomisation ranges and whether grasps may weld."""
 
     fps: float = 16.0
     n_frames: int = 96
@@ -46,19 +56,98 @@ class EpisodeConfig:
     tasks: tuple[str, ...] = TASKS
     speed: tuple[float, float] = (0.8, 1.6)
     scene: SceneConfig = field(default_factory=SceneConfig)
+    grasp_weld: bool = True
 
 
-def _object_poses(model: mujoco.MjModel, data: mujoco.MjData, layout: SceneLayout) -> np.ndarray:
-    out = np.tile(np.eye(4), (len(layout.objects), 1, 1))
-    for i, obj in enumerate(layout.objects):
-        body = model.body(SCENE_PREFIX + obj.name).id
-        out[i, :3, :3] = data.xmat[body].reshape(3, 3)
-        out[i, :3, 3] = data.xpos[body]
+def _object_poses(model: mujoco.MjModel, data: mujoco.MjData, bodies: np.ndarray) -> np.ndarray:
+    out = np.tile(np.eye(4), (len(bodies), 1, 1))
+    out[:, :3, :3] = data.xmat[bodies].reshape(-1, 3, 3)
+    out[:, :3, 3] = data.xpos[bodies]
     return out
 
 
-def _robot_contact(data: mujoco.MjData, robot_geoms: set[int]) -> bool:
-    return any((int(c.geom1) in robot_geoms) != (int(c.geom2) in robot_geoms) for c in data.contact[:data.ncon])
+def _contact_bodies(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """(ncon, 2) the bodies of each active contact's geoms."""
+    return model.geom_bodyid[data.contact.geom[:data.ncon]].reshape(-1, 2)
+
+
+class GraspWelds:
+    """The per-object grasp welds of one world (module docstring): added to the spec, then switched at run time."""
+
+    def __init__(self, model: mujoco.MjModel, robot_io: RobotBinding, layout: SceneLayout):
+        self.robot_io = robot_io
+        self.object_bodies = np.array([model.body(SCENE_PREFIX + o.name).id for o in layout.objects])
+        self.eq_ids = np.array([model.equality(WELD_PREFIX + o.name).id for o in layout.objects])
+        self.finger_of = np.full(model.nbody, -1)
+        for i, bodies in enumerate(robot_io.finger_bodies):
+            self.finger_of[list(bodies)] = i
+
+    @staticmethod
+    def add_to(spec: mujoco.MjSpec, robot: Any, layout: SceneLayout) -> None:
+        """One inactive weld per object, between the (attached) robot's ee body and the object."""
+        ee_body = spec.site(ROBOT_PREFIX + robot.ee_frame).parent.name
+        for obj in layout.objects:
+            spec.add_equality(name=WELD_PREFIX + obj.name, type=mujoco.mjtEq.mjEQ_WELD,
+                              objtype=mujoco.mjtObj.mjOBJ_BODY, name1=ee_body, name2=SCENE_PREFIX + obj.name,
+                              active=False)
+
+    def enclosed(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+        """(N,) bool: the thumb (finger 0) and at least one other finger touch object k."""
+        pairs = _contact_bodies(model, data)
+        out = np.zeros(len(self.object_bodies), dtype=bool)
+        for k, body in enumerate(self.object_bodies):
+            other = np.concatenate([pairs[pairs[:, 0] == body, 1], pairs[pairs[:, 1] == body, 0]])
+            fingers = set(self.finger_of[other].tolist()) - {-1}
+            out[k] = 0 in fingers and len(fingers) >= 2
+        return out
+
+    def update(self, model: mujoco.MjModel, data: mujoco.MjData, hold: bool) -> np.ndarray:
+        """Switch the welds for the coming step (``hold``: a grasp commanded closed); returns (N,) active."""
+        active = data.eq_active[self.eq_ids].astype(bool)
+        if not hold:
+            data.eq_active[self.eq_ids] = 0
+            return np.zeros_like(active)
+        for k in np.nonzero(self.enclosed(model, data) & ~active)[0]:
+            self._set_relpose(model, data, self.eq_ids[k], self.object_bodies[k])
+            data.eq_active[self.eq_ids[k]] = 1
+        return data.eq_active[self.eq_ids].astype(bool)
+
+    def _set_relpose(self, model: mujoco.MjModel, data: mujoco.MjData, eq: int, body: int) -> None:
+        """Weld at the present relative pose: the object's pose in the ee body's frame, anchor at its origin."""
+        ee = self.robot_io.ee_body
+        R_ee = data.xmat[ee].reshape(3, 3)
+        quat = np.empty(4)
+        mujoco.mju_negQuat(quat, data.xquat[ee])
+        rel_quat = np.empty(4)
+        mujoco.mju_mulQuat(rel_quat, quat, data.xquat[body])
+        model.eq_data[eq, :3] = 0.0
+        model.eq_data[eq, 3:6] = R_ee.T @ (data.xpos[body] - data.xpos[ee])
+        model.eq_data[eq, 6:10] = rel_quat
+        model.eq_data[eq, 10] = 1.0  # torquescale
+
+
+def _robot_contact(data: mujoco.MjData, is_robot_geom: np.ndarray) -> bool:
+    robot = is_robot_geom[data.contact.geom[:data.ncon]].reshape(-1, 2)
+    return bool(np.any(robot[:, 0] != robot[:, 1]))
+
+
+def _labels(model: mujoco.MjModel, robot_geoms: np.ndarray, object_bodies: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per geom id (plus one last entry for "no geom"): robot flag and object label ``k + 1`` (0 none)."""
+    is_robot = np.zeros(model.ngeom + 1, dtype=bool)
+    is_robot[robot_geoms] = True
+    label = np.zeros(model.ngeom + 1, dtype=np.uint8)
+    for k, body in enumerate(object_bodies):
+        label[:-1][model.geom_bodyid == body] = k + 1
+    return is_robot, label
+
+
+def _segment(cams: SceneCameras, model: mujoco.MjModel) -> np.ndarray:
+    """Geom id per pixel (H, W), ``model.ngeom`` where no geom is seen, of the view the last ``cams.rgb`` call
+    set up (one segmentation pass gives the robot mask and the object labels)."""
+    cams.renderer.enable_segmentation_rendering()
+    seg = cams.renderer.render()
+    cams.renderer.disable_segmentation_rendering()
+    return np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], model.ngeom)
 
 
 def _static_context(layout: SceneLayout, cfg: EpisodeConfig, timestep_s: float) -> dict[str, Any]:
@@ -77,39 +166,51 @@ def _static_context(layout: SceneLayout, cfg: EpisodeConfig, timestep_s: float) 
     return out
 
 
-def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: EpisodeConfig) -> dict[str, Any]:
-    """Run ``actions`` (T, nq) in the scene and record states, contacts, object poses and camera videos."""
+def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: EpisodeConfig,
+                     hold: np.ndarray | None = None) -> dict[str, Any]:
+    """Run ``actions`` (T, nq) in the scene and record states, contacts, object poses and camera videos.
+
+    ``hold (T,)`` bool marks the frames of a grasp commanded closed, where the grasp weld may hold (None: never).
+    """
     n_sub, timestep_s = substeps(cfg.fps)
-    model = build_world(layout, robot.mujoco_spec(), cfg.height, cfg.width, timestep_s).compile()
+    spec = build_world(layout, robot.mujoco_spec(), cfg.height, cfg.width, timestep_s)
+    GraspWelds.add_to(spec, robot, layout)
+    model = spec.compile()
     data = mujoco.MjData(model)
     robot_io = RobotBinding(model, robot, ROBOT_PREFIX)
+    welds = GraspWelds(model, robot_io, layout)
     robot_io.set_state(data, actions[0])
     for _ in range(round(SETTLE_S / timestep_s)):
         mujoco.mj_step(model, data)
     geoms = robot_geom_ids(model)
-    robot_geoms = set(geoms.tolist())
+    is_robot, object_label = _labels(model, geoms, welds.object_bodies)
     cams = SceneCameras(model, [SCENE_PREFIX + c.name for c in layout.cameras], cfg.height, cfg.width)
     camera_poses = [c.poses(cfg.n_frames) for c in layout.cameras]  # each (T, 4, 4) T_world_cam
     T, names = len(actions), [c.name for c in layout.cameras]
-    rec: dict[str, list] = {k: [] for k in ("q", "qvel", "contact", "T_world_object")}
-    rec.update({f"{n}.{k}": [] for n in names for k in ("rgb", "robot_mask")})
-    touched = _robot_contact(data, robot_geoms)
+    hold = np.zeros(T, dtype=bool) if hold is None or not cfg.grasp_weld else np.asarray(hold, dtype=bool)
+    rec: dict[str, list] = {k: [] for k in ("q", "qvel", "contact", "T_world_object", "grasp_weld")}
+    rec.update({f"{n}.{k}": [] for n in names for k in ("rgb", "robot_mask", "object_seg")})
+    touched = _robot_contact(data, is_robot)
     for t in range(T):
         rec["q"].append(robot_io.q(data))
         rec["qvel"].append(robot_io.qvel(data))
         rec["contact"].append(touched)
-        rec["T_world_object"].append(_object_poses(model, data, layout))
+        rec["T_world_object"].append(_object_poses(model, data, welds.object_bodies))
         for i, n in enumerate(names):
             rec[f"{n}.rgb"].append(cams.rgb(data, i, camera_poses[i][t]))
-            rec[f"{n}.robot_mask"].append(cams.segmentation(data, i, camera_poses[i][t], geoms))
+            geom_ids = _segment(cams, model)
+            rec[f"{n}.robot_mask"].append(is_robot[geom_ids])
+            rec[f"{n}.object_seg"].append(object_label[geom_ids])
+        rec["grasp_weld"].append(welds.update(model, data, bool(hold[t])))
         if t + 1 < T:
             robot_io.set_targets(model, data, actions[t])
             touched = False
             for _ in range(n_sub):
                 mujoco.mj_step(model, data)
-                touched = touched or _robot_contact(data, robot_geoms)
+                touched = touched or _robot_contact(data, is_robot)
     cams.close()
     out: dict[str, Any] = {k: np.asarray(v) for k, v in rec.items()}
+    out["grasp_weld"] = out["grasp_weld"].reshape(T, len(layout.objects))
     out["sim_timestep_s"] = timestep_s
     for path, poses in zip(layout.cameras, camera_poses):
         out[f"{path.name}.K"] = intrinsics(path.fovy, cfg.height, cfg.width)
@@ -126,10 +227,10 @@ def generate_episode(robot: Any, seed: int, index: int, cfg: EpisodeConfig | Non
     rng = np.random.default_rng([seed, index])
     layout = sample_layout(rng, cfg.scene)
     task = script_task(cfg.tasks[int(rng.integers(len(cfg.tasks)))], layout, rng)
-    actions = TaskScripter(robot).actions(task, cfg.fps, cfg.n_frames, speed=float(rng.uniform(*cfg.speed)))
-    arrays = simulate_episode(robot, layout, actions, cfg)
-    arrays.update(actions=actions, robot=robot.name, joint_names=np.array(robot.joint_names), fps=cfg.fps,
-                  task=task.name, task_text=task.text, text=layout.description(), cameras=np.array(
-                      [c.name for c in layout.cameras]), T_world_base=np.eye(4),
+    actions, grip = TaskScripter(robot).actions(task, cfg.fps, cfg.n_frames, speed=float(rng.uniform(*cfg.speed)))
+    arrays = simulate_episode(robot, layout, actions, cfg, hold=task.grasp & (grip >= GRIP_CLOSED))
+    arrays.update(actions=actions, grip=grip, robot=robot.name, joint_names=np.array(robot.joint_names),
+                  fps=cfg.fps, task=task.name, task_text=task.text, text=layout.description(),
+                  cameras=np.array([c.name for c in layout.cameras]), T_world_base=np.eye(4),
                   object_names=np.array([o.name for o in layout.objects]), seed=seed, index=index)
     return arrays

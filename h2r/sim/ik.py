@@ -25,6 +25,14 @@ class GripIK:
         self.model, self.data, self.cfg, self.arm_dof = model, model.createData(), cfg or IKConfig(), arm_dof
         self.ee_id = model.getFrameId(ee_frame)
         self.tip_ids = [model.getFrameId(f) for f in fingertip_frames]
+        self.knuckle_joints = [self._knuckle_joint(i) for i in self.tip_ids]
+
+    def _knuckle_joint(self, tip_id: int) -> int:
+        """The first joint after the ee on the chain to fingertip frame ``tip_id``."""
+        ee_joint, j = self.model.frames[self.ee_id].parentJoint, self.model.frames[tip_id].parentJoint
+        while self.model.parents[j] != ee_joint:
+            j = self.model.parents[j]
+        return j
 
     def _frames(self, q: np.ndarray) -> None:
         pin.framesForwardKinematics(self.model, self.data, q)
@@ -40,15 +48,24 @@ class GripIK:
         T_ee_base = self.data.oMf[self.ee_id].inverse()
         return np.array([T_ee_base.act(self.data.oMf[i].translation) for i in self.tip_ids])
 
+    def knuckle_positions_ee(self, q: np.ndarray) -> np.ndarray:
+        """Positions (F, 3), in the ee frame, of each finger's first joint (its knuckle)."""
+        self._frames(q)
+        T_ee_base = self.data.oMf[self.ee_id].inverse()
+        return np.array([T_ee_base.act(self.data.oMi[j].translation) for j in self.knuckle_joints])
+
     def grip_offset(self, q: np.ndarray) -> np.ndarray:
         """``T_ee_grip`` (4, 4): the grasp point (fingertip midpoint), with the ee orientation."""
         T = np.eye(4)
         T[:3, 3] = self.tip_positions_ee(q).mean(axis=0)
         return T
 
-    def solve(self, T_base_grip: np.ndarray, q_seed: np.ndarray) -> tuple[np.ndarray, float]:
-        """Arm joints that put the grasp point at ``T_base_grip``; returns (q, final pose error)."""
-        target = pin.SE3(T_base_grip @ np.linalg.inv(self.grip_offset(q_seed)))
+    def solve(self, T_base_grip: np.ndarray, q_seed: np.ndarray,
+              T_ee_grip: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+        """Arm joints that put ``T_ee_grip`` (default :meth:`grip_offset` at ``q_seed``) at ``T_base_grip``;
+        returns (q, final pose error)."""
+        T_ee_grip = self.grip_offset(q_seed) if T_ee_grip is None else T_ee_grip
+        target = pin.SE3(T_base_grip @ np.linalg.inv(T_ee_grip))
         q = q_seed.copy()
         lo, hi = self.model.lowerPositionLimit, self.model.upperPositionLimit
         err_norm = np.inf

@@ -48,10 +48,15 @@ def test_clips_per_camera_and_window(episodes: Path, tmp_path: Path) -> None:
         assert str(clip["text"]) == str(ep["text"])
     np.testing.assert_array_equal(fixed["video"], ep["fixed.rgb"][F:2 * F])
     np.testing.assert_array_equal(fixed["static_rgb"], np.repeat(ep["fixed.rgb"][F:F + 1], F, axis=0))
-    # the robot-free scene along the moving camera's path, objects where they are at frame F (see test_context)
-    assert (moving["static_rgb"] != ep["moving.static_rgb"][F:2 * F]).mean() < 0.01
+    # the robot-free scene along the moving camera's path, objects where they are at frame F (see test_context):
+    # away from the objects (which settle after their spec poses), the same as the stored spec-pose render
+    seg = ep["moving.object_seg"]
+    near_objects = (seg[:1] > 0) | (seg[F:2 * F] > 0)  # (F, H, W)
+    differs = (moving["static_rgb"] != ep["moving.static_rgb"][F:2 * F]).any(axis=-1)
+    assert differs[~near_objects].mean() < 0.01 and near_objects.mean() < 0.5
     depth = decode_depth(moving["scene_depth"])
     valid = (ep["moving.scene_depth_m"][F:2 * F] > NEAR_M) & (ep["moving.scene_depth_m"][F:2 * F] < FAR_M)
+    valid &= ~near_objects
     assert valid.mean() > 0.5
     assert np.abs(depth - ep["moving.scene_depth_m"][F:2 * F])[valid].max() < 0.02
     robot = load_robot("panda_gripper")
