@@ -127,7 +127,8 @@ def conversion_settings(cfg: ConvertConfig, loader_options: dict[str, Any]) -> d
         from worldmodel.checkpoint import resolve
 
         directory = resolve(model)
-        settings["model_sha256"] = {name: file_sha256(directory / name) for name in ("config.json", "model.safetensors")}
+        settings["model_sha256"] = {name: file_sha256(directory / name)
+                                    for name in ("config.json", "model.safetensors")}
     return json.loads(json.dumps(settings))  # as it reads back from batch.json (tuples become lists)
 
 

@@ -209,7 +209,8 @@ def read_json(path: Path) -> Any:
     try:
         return json.loads(path.read_text())
     except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise WorldModelError(f"{path}: not readable JSON ({str(exc).splitlines()[0] if str(exc) else type(exc).__name__}); "
+        why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise WorldModelError(f"{path}: not readable JSON ({why}); "
                               "re-save the checkpoint with `h2r train` or restore it from a copy") from None
 
 

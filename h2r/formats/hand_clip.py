@@ -177,7 +177,8 @@ def check_hand_geometry(clip: HandClip, source: str = "") -> None:
     bad = np.nonzero((length < MIN_PALM_LENGTH_M) | (width < MIN_PALM_WIDTH_M))[0]
     if bad.size:
         t = bad[0]
-        raise H2RError(f"{source + ': ' if source else ''}the hand is degenerate in {bad.size} frames (first: frame {t}, wrist to middle MCP "
+        where = f"{source}: " if source else ""
+        raise H2RError(f"{where}the hand is degenerate in {bad.size} frames (first: frame {t}, wrist to middle MCP "
                        f"{length[t] * 1000:.1f} mm, index to little MCP {width[t] * 1000:.1f} mm; a palm is some "
                        "90 x 40 mm): keypoints collapsed or fingers at the wrist; fix them or mark those frames NaN")
 

@@ -151,8 +151,8 @@ def corpus(tmp_path_factory) -> dict[str, Path | list[Path]]:
                          ("config-list", lambda d: (d / "config.json").write_text("[1, 2]")),
                          ("config-types", lambda d: (d / "config.json").write_text(json.dumps(
                              {**json.loads((d / "config.json").read_text()), "model": {"dim": "wide"}}))),
-                         ("config-nan", lambda d: (d / "config.json").write_text((d / "config.json").read_text()
-                                                                                  .replace('"lr": 0.0005', '"lr": NaN'))),
+                         ("config-nan", lambda d: (d / "config.json").write_text(
+                             (d / "config.json").read_text().replace('"lr": 0.0005', '"lr": NaN'))),
                          ("weights-truncated", lambda d: (d / "model.safetensors").write_bytes(
                              (d / "model.safetensors").read_bytes()[:64])),
                          ("weights-missing", lambda d: (d / "model.safetensors").unlink())]:
