@@ -103,7 +103,8 @@ def _coverage_summary(px_per_frame: list[np.ndarray], height: int, width: int) -
     moving = [px for px in px_per_frame if px.sum() > 0]
     all_px = np.concatenate(px_per_frame)
     return {"split": "train", "size": [height, width], "clips": len(px_per_frame),
-            "clips_with_moving_objects": len(moving), "pixel_share": float(all_px.sum() / (all_px.size * height * width)),
+            "clips_with_moving_objects": len(moving),
+            "pixel_share": float(all_px.sum() / (all_px.size * height * width)),
             "px_per_frame_where_moving": float(np.concatenate(moving).mean()) if moving else 0.0}
 
 

@@ -9,6 +9,7 @@ from h2r.sim.dataset import generate_dataset
 from h2r.sim.episode import EpisodeConfig
 
 DEFAULT_ROBOT = "panda_gripper"
+LIFTED_M = 0.05
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -17,21 +18,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                           "fixed and a moving camera, robot-free scene renders and logged states.")
     p.add_argument("-o", "--output", required=True, help="output folder (one .npz + .mp4 per episode)")
     p.add_argument("--episodes", type=int, required=True, help="number of episodes")
-    p.add_argument("--robot", default=DEFAULT_ROBOT, help=f"robot name or YAML (default {DEFAULT_ROBOT})")
+    p.add_argument("--robot", default=DEFAULT_ROBOT,
+                   help=f"robot name or YAML, or several separated by commas: episode i uses the (i mod n)-th "
+                        f"(default {DEFAULT_ROBOT})")
     p.add_argument("--seed", type=int, default=0, help="master seed (episode i depends only on seed and i)")
     p.add_argument("--size", type=parse_size, default=(64, 112), metavar="HxW", help="image size (default 64x112)")
     p.add_argument("--frames", type=int, default=96, help="frames per episode (default 96)")
     p.add_argument("--fps", type=float, default=16.0, help="frames per second (default 16)")
     p.add_argument("--workers", type=int, default=1, help="parallel processes (default 1)")
+    p.add_argument("--no-grasp-weld", action="store_true",
+                   help="grasps hold by contact friction alone (default: a weld holds an object once the thumb and "
+                        "another finger touch it, recorded per frame as grasp_weld)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output folder")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    cfg = EpisodeConfig(fps=args.fps, n_frames=args.frames, height=args.size[0], width=args.size[1])
+    cfg = EpisodeConfig(fps=args.fps, n_frames=args.frames, height=args.size[0], width=args.size[1],
+                        grasp_weld=not args.no_grasp_weld)
     with progress_bar(args.episodes, "simdata", unit="episode") as bar:
         episodes = generate_dataset(args.output, args.episodes, args.robot, args.seed, cfg, args.workers,
                                     on_episode=lambda _: bar.update(1), overwrite=args.overwrite)
     contact = sum(e["contact_frames"] > 0 for e in episodes)
-    print(f"wrote {len(episodes)} episodes ({contact} with contact) to {args.output}")
+    lifted = sum(e["lift_m"] >= LIFTED_M for e in episodes)
+    print(f"wrote {len(episodes)} episodes ({contact} with contact, {lifted} lifting an object >= "
+          f"{LIFTED_M * 100:g} cm) to {args.output}")
     return 0

@@ -41,31 +41,53 @@ def load_episode(path: str | os.PathLike) -> dict[str, np.ndarray]:
     return arrays
 
 
+def episode_stats(arrays: dict[str, Any]) -> dict[str, Any]:
+    """What an episode did to its objects: the highest lift and the farthest table-plane shift of any object
+    (metres, from its first-frame pose), and the frames in which the grasp weld held one."""
+    p = np.asarray(arrays["T_world_object"])[:, :, :3, 3]  # (T, N, 3)
+    return {"lift_m": float((p[:, :, 2] - p[0, :, 2]).max()),
+            "shift_m": float(np.linalg.norm(p[:, :, :2] - p[0, :, :2], axis=-1).max()),
+            "grasp_weld_frames": int(np.asarray(arrays["grasp_weld"]).any(axis=1).sum())}
+
+
 def _make_episode(robot_name: str, seed: int, index: int, cfg: EpisodeConfig, out_dir: str) -> dict[str, Any]:
     arrays = generate_episode(load_robot(robot_name), seed, index, cfg)
     out = Path(out_dir)
     save_npz(out / f"{episode_name(index)}.npz", arrays)
     save_preview(out / f"{episode_name(index)}.mp4", arrays)
-    return {"name": episode_name(index), "task": str(arrays["task"]), "frames": len(arrays["actions"]),
-            "contact_frames": int(np.sum(arrays["contact"])), "text": str(arrays["text"])}
+    return {"name": episode_name(index), "robot": str(arrays["robot"]), "task": str(arrays["task"]),
+            "frames": len(arrays["actions"]), "contact_frames": int(np.sum(arrays["contact"])),
+            **episode_stats(arrays), "text": str(arrays["text"])}
 
 
-def generate_dataset(out_dir: str | os.PathLike, n_episodes: int, robot_name: str, seed: int = 0,
+def robot_list(robots: str) -> list[str]:
+    """Robot names (or YAML paths) of a comma-separated list; episode i uses robot ``i % len``."""
+    names = [r.strip() for r in robots.split(",")]
+    if not all(names):
+        raise H2RError(f"--robot {robots!r}: an empty robot name; give names separated by commas (a,b,c)")
+    return names
+
+
+def generate_dataset(out_dir: str | os.PathLike, n_episodes: int, robots: str, seed: int = 0,
                      cfg: EpisodeConfig | None = None, workers: int = 1,
                      on_episode: Callable[[dict[str, Any]], None] | None = None,
                      overwrite: bool = False) -> list[dict[str, Any]]:
     """Write episodes ``0..n_episodes-1`` and an index (``episodes.json``) to ``out_dir``.
 
-    Episode i depends only on (seed, i, cfg, robot), whatever the number of workers. The folder appears
-    only when complete (a non-empty ``out_dir`` is an error unless ``overwrite``, which replaces it).
+    ``robots``: one robot, or several separated by commas (a mixed dataset: episode i uses robot
+    ``i % len``; each episode and index entry names its robot). Episode i depends only on (seed, i, cfg, its
+    robot), whatever the number of workers. The folder appears only when complete (a non-empty ``out_dir``
+    is an error unless ``overwrite``, which replaces it).
     """
     if n_episodes < 1:
         raise H2RError(f"--episodes must be at least 1 (got {n_episodes})")
     cfg = cfg or EpisodeConfig()
-    load_robot(robot_name)  # fail fast on an unknown robot, before any worker starts
+    names = robot_list(robots)
+    for name in names:
+        load_robot(name)  # fail fast on an unknown robot, before any worker starts
     results: list[dict[str, Any]] = []
     with atomic_dir(out_dir, overwrite) as out:
-        jobs = [(robot_name, seed, i, cfg, str(out)) for i in range(n_episodes)]
+        jobs = [(names[i % len(names)], seed, i, cfg, str(out)) for i in range(n_episodes)]
         if workers <= 1:
             for job in jobs:
                 results.append(_make_episode(*job))
@@ -78,6 +100,6 @@ def generate_dataset(out_dir: str | os.PathLike, n_episodes: int, robot_name: st
                     if on_episode:
                         on_episode(results[-1])
         results.sort(key=lambda r: r["name"])
-        save_json(out / INDEX_FILE, {"robot": robot_name, "seed": seed, "config": asdict(cfg), "episodes": results,
-                                     "provenance": provenance()})
+        save_json(out / INDEX_FILE, {"robot": ",".join(names), "robots": names, "seed": seed, "config": asdict(cfg),
+                                     "episodes": results, "provenance": provenance()})
     return results

@@ -102,10 +102,11 @@ def script_task(name: str, layout: SceneLayout, rng: np.random.Generator) -> Scr
     obj = candidates[int(rng.integers(len(candidates)))]
     c = np.asarray(obj.pos_m)
     up = np.array([0.0, 0.0, 0.12])
-    if name == "reach":
+    if name == "reach":  # to a spot near an object, then back up over the cameras' target (in view)
         target = np.r_[_place_xy(rng, layout, obj), rng.uniform(0.12, 0.25)]
+        above = np.r_[np.asarray(layout.cameras[0].target_m[:2]), 0.25]
         return ScriptedTask(name, "reach above the table", HOME_YAW,
-                            (_wp(target, 0.0, 1.6), _wp(target, 0.0, 0.8), _wp(HOME_GRIP_M, 0.0, 1.6)))
+                            (_wp(target, 0.0, 1.6), _wp(target, 0.0, 0.8), _wp(above, 0.0, 1.6)))
     if name == "push":
         d = np.array([math.cos(a := rng.uniform(-math.pi, math.pi)), math.sin(a), 0.0])
         z = max(obj.pos_m[2], MIN_PAD_HEIGHT_M)

@@ -43,3 +43,23 @@ def test_simdata_refuses_a_non_empty_folder(tmp_path: Path, capsys) -> None:
     err = capsys.readouterr().err.strip()
     assert "not empty" in err and "--overwrite" in err and "\n" not in err
     assert [p.name for p in tmp_path.iterdir()] == ["episode_000000.npz"]
+
+
+def test_simdata_mixes_robots_per_episode(tmp_path: Path) -> None:
+    out = tmp_path / "sim"
+    args = ["simdata", "-o", str(out), "--episodes", "2", "--size", "16x16", "--frames", "4", "--seed", "3",
+            "--robot", "panda_gripper,panda_allegro"]
+    assert main(args) == 0
+    index = json.loads((out / "episodes.json").read_text())
+    assert index["robots"] == ["panda_gripper", "panda_allegro"]
+    assert [e["robot"] for e in index["episodes"]] == ["panda_gripper", "panda_allegro"]
+    for entry in index["episodes"]:
+        ep = load_episode(out / f"{entry['name']}.npz")
+        assert str(ep["robot"]) == entry["robot"] and ep["q"].shape[1] == load_robot(entry["robot"]).nq
+        assert entry["grasp_weld_frames"] == int(ep["grasp_weld"].any(axis=1).sum())
+
+
+def test_simdata_bad_robot_list_is_one_line(tmp_path: Path, capsys) -> None:
+    assert main(["simdata", "-o", str(tmp_path / "x"), "--episodes", "1", "--robot", "panda_gripper,,"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "empty robot name" in err and "\n" not in err and not (tmp_path / "x").exists()
