@@ -55,6 +55,10 @@ def build_model(config: ModelConfig) -> nn.Module:
         from worldmodel.model import VideoDiT
 
         return VideoDiT(config)
+    if config.backbone == "unet":
+        from worldmodel.unet import VideoUNet
+
+        return VideoUNet(config)
     from worldmodel.wan import WanWorldModel
 
     return WanWorldModel(config)

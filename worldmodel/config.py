@@ -46,6 +46,37 @@ class TinyModelConfig:
 
 
 @dataclass(frozen=True)
+class UNetModelConfig:
+    """A small convolutional video U-Net that warps the static frame and places the robot (``worldmodel.unet``)."""
+
+    backbone: str = "unet"
+    layout: str = DEFAULT_LAYOUT
+    frames: int = 17          # clip length the model is trained on
+    height: int = 128         # [px]
+    width: int = 224          # [px]
+    channels: tuple[int, ...] = (32, 64, 128)  # widths of the levels, from half resolution down
+    blocks_per_level: int = 1
+    temporal: bool = True     # a temporal convolution in every residual block
+    max_flow_px: float = 24.0  # bound of the predicted flow that warps the static frame [px]
+    state_dim: int = 0        # per-frame state size for layouts that use state (set from the data)
+    shift: float = 1.0        # noise-level shift at the reference resolution
+    shift_ref_hw: tuple[int, int] = (64, 112)
+
+    def __post_init__(self) -> None:
+        get_layout(self.layout)
+        _at_least(self, 1, "frames", "height", "width", "blocks_per_level")
+        _at_least(self, 0, "state_dim")
+        if not self.channels or min(self.channels) < 4:
+            raise WorldModelError(f"channels must be widths of at least 4, got {self.channels}")
+        factor = 2 ** len(self.channels)
+        if self.height % factor or self.width % factor:
+            raise WorldModelError(f"height {self.height} and width {self.width} must be multiples of {factor} "
+                                  f"(2 ** number of levels, {len(self.channels)})")
+        if not self.max_flow_px > 0:
+            raise WorldModelError(f"max_flow_px must be > 0, got {self.max_flow_px}")
+
+
+@dataclass(frozen=True)
 class WanModelConfig:
     """Wan2.1-Fun-14B-InP adapted with a widened patch embedding and LoRA (diffusers + peft)."""
 
@@ -70,7 +101,7 @@ class WanModelConfig:
             raise WorldModelError(f"frames {self.frames} must be 4k+1 for the Wan VAE (e.g. 81, 49, 17)")
 
 
-ModelConfig = TinyModelConfig | WanModelConfig
+ModelConfig = TinyModelConfig | UNetModelConfig | WanModelConfig
 
 
 @dataclass(frozen=True)
@@ -141,6 +172,8 @@ PRESETS: dict[str, RunConfig] = {
     # 1.9M parameters; 1000 steps of batch 4 at 17x64x112 at one torch thread: 1.75-3 s/step on this
     # 2-core CPU depending on its load (benchmarks/worldmodel_speed.py), i.e. 30-60 min plus evaluations.
     "tiny": RunConfig(TinyModelConfig(), TrainConfig()),
+    # 1.2M parameters at 17x128x224 (worldmodel.unet): convolutional, trained on the full frame.
+    "unet": RunConfig(UNetModelConfig(), TrainConfig(batch_size=2)),
     "wan14b": RunConfig(
         WanModelConfig(),
         TrainConfig(steps=3000, batch_size=1, grad_accum=4, lr=1e-4, warmup_steps=100, ema_decay=0.0,
@@ -158,7 +191,7 @@ def resolution_shift(cfg: ModelConfig, height: int, width: int) -> float:
 def model_config_from_dict(data: dict[str, Any]) -> ModelConfig:
     """Rebuild a model config from its ``to_dict`` form."""
     kind = data.get("backbone", "tiny")
-    classes = {"tiny": TinyModelConfig, "wan": WanModelConfig}
+    classes = {"tiny": TinyModelConfig, "unet": UNetModelConfig, "wan": WanModelConfig}
     if kind not in classes:
         raise WorldModelError(f"unknown backbone {kind!r}; choose one of {', '.join(classes)}")
     return _build(classes[kind], data)

@@ -17,7 +17,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                                           "checkpoint/ (safetensors + config.json) to RUN_DIR. Under torchrun it trains "
                                           "data-parallel (DDP, or FSDP2 for the wan14b backbone).")
     p.add_argument("--data", required=True, metavar="CLIPS_DIR", help="clips folder (from `h2r prepare`)")
-    p.add_argument("--config", default="tiny", help="preset (tiny, wan14b) or a YAML/JSON file (default tiny)")
+    p.add_argument("--config", default="tiny", help="preset (tiny, unet, wan14b) or a YAML/JSON file (default tiny)")
     p.add_argument("-o", "--output", required=True, metavar="RUN_DIR", help="run folder")
     p.add_argument("--resume", action="store_true", help="continue RUN_DIR from its last checkpoint")
     p.add_argument("--steps", type=positive_int, help="training steps (tiny default: 1000, 30-60 min on 2 cores)")

@@ -30,7 +30,8 @@ def test_layouts_are_data():
 
 
 def test_presets_and_file_configs(tmp_path):
-    assert set(PRESETS) == {"tiny", "wan14b"}
+    assert set(PRESETS) == {"tiny", "unet", "wan14b"}
+    assert model_config_from_dict(to_dict(PRESETS["unet"].model)) == PRESETS["unet"].model
     assert PRESETS["tiny"].model.layout == "mesh_depth"
     assert model_config_from_dict(to_dict(PRESETS["tiny"].model)) == PRESETS["tiny"].model
     (tmp_path / "small.yaml").write_text("preset: tiny\nmodel: {dim: 64, heads: 2, layout: mesh}\ntrain: {steps: 7}\n")
@@ -39,7 +40,7 @@ def test_presets_and_file_configs(tmp_path):
     (tmp_path / "bad.json").write_text(json.dumps({"model": {"width_px": 3}}))
     with pytest.raises(WorldModelError, match="unknown TinyModelConfig fields width_px"):
         load_run_config(str(tmp_path / "bad.json"))
-    with pytest.raises(WorldModelError, match="tiny, wan14b"):
+    with pytest.raises(WorldModelError, match="tiny, unet, wan14b"):
         load_run_config("huge")
     with pytest.raises(WorldModelError, match="multiples of patch_hw"):
         TinyModelConfig(height=60)

@@ -1,0 +1,173 @@
+"""A small convolutional video U-Net whose output warps the static frame, places the robot and paints the rest.
+
+A strided stem halves the resolution; each level then applies residual blocks of a 3x3 convolution per frame and a kernel-3 convolution along time
+(factorised space-time, as in VDM), modulated (FiLM) by the noise level and an optional per-frame state.
+The noisy video and the conditioning streams (static RGB first, then the layout's rendered streams) enter
+on the channel axis, and enter again at full resolution in the head, so a rendered robot and the target
+share pixels and sharp rendered edges need not pass through the downsampled path.
+
+The network does not paint the clean video directly. Its head gives, per pixel, a backward flow
+(in pixels, bounded by ``max_flow_px``) that warps the static frame, a robot opacity that blends in the
+rendered robot, and a "new content" opacity with colour for what neither explains (disoccluded table,
+shadows): ``x0 = a_r robot + (1 - a_r) ((1 - a_n) warp(static, flow) + a_n rgb)``. A rigidly moved object
+is then a few numbers per pixel, and the background is copied exactly. Like the DiT it returns the flow
+velocity ``(z - x0_hat) / s`` (x-prediction), with ``s`` floored at ``MIN_SIGMA``.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from worldmodel.config import UNetModelConfig
+from worldmodel.layouts import Layout, get_layout
+from worldmodel.model import MIN_SIGMA, timestep_embedding
+
+EMBED_DIM = 128
+ROBOT_LOGIT = 4.0  # initial robot opacity: sigmoid(+4) on rendered robot pixels, sigmoid(-4) elsewhere
+HEAD_CHANNELS = 2 + 1 + 1 + 3  # flow (x, y), robot opacity, new-content opacity, new-content colour
+
+
+def _groups(channels: int) -> int:
+    return min(8, channels // 4) or 1
+
+
+class ResBlock(nn.Module):
+    """Two per-frame 3x3 convolutions with FiLM from the embedding, then a temporal convolution; residual."""
+
+    def __init__(self, c_in: int, c_out: int, temporal: bool):
+        super().__init__()
+        self.norm1 = nn.GroupNorm(_groups(c_in), c_in)
+        self.conv1 = nn.Conv2d(c_in, c_out, 3, padding=1)
+        self.film = nn.Linear(EMBED_DIM, 2 * c_out)
+        self.norm2 = nn.GroupNorm(_groups(c_out), c_out)
+        self.conv2 = nn.Conv2d(c_out, c_out, 3, padding=1)
+        self.skip = nn.Conv2d(c_in, c_out, 1) if c_in != c_out else nn.Identity()
+        self.temporal = nn.Conv1d(c_out, c_out, 3, padding=1) if temporal else None
+        for layer in [self.conv2, self.film] + ([self.temporal] if temporal else []):
+            nn.init.zeros_(layer.weight)
+            nn.init.zeros_(layer.bias)
+
+    def forward(self, x: torch.Tensor, emb: torch.Tensor, frames: int) -> torch.Tensor:
+        # x: (B*T, C, H, W); emb: (B*T, E)
+        scale, shift = self.film(emb)[:, :, None, None].chunk(2, dim=1)
+        h = self.conv1(F.silu(self.norm1(x)))
+        h = self.conv2(F.silu(self.norm2(h) * (1 + scale) + shift))
+        x = self.skip(x) + h
+        if self.temporal is None or frames == 1:
+            return x
+        bt, c, height, width = x.shape
+        seq = x.view(bt // frames, frames, c, height * width).permute(0, 3, 2, 1).reshape(-1, c, frames)
+        out = self.temporal(F.silu(seq)).view(bt // frames, height * width, c, frames).permute(0, 3, 2, 1)
+        return x + out.reshape(bt, c, height, width)
+
+
+class VideoUNet(nn.Module):
+    """Predicts the flow velocity of a noisy video from its conditioning streams and noise level."""
+
+    def __init__(self, config: UNetModelConfig):
+        super().__init__()
+        self.config = config
+        self.layout: Layout = get_layout(config.layout)
+        self.grad_checkpointing = False
+        cond_channels = 3 + 3 * len(self.layout.streams)
+        widths = config.channels
+        self.time_embed = nn.Sequential(nn.Linear(256, EMBED_DIM), nn.SiLU(), nn.Linear(EMBED_DIM, EMBED_DIM))
+        self.state_embed = (nn.Sequential(nn.Linear(config.state_dim, EMBED_DIM), nn.SiLU(),
+                                          nn.Linear(EMBED_DIM, EMBED_DIM)) if self.layout.uses_state else None)
+        self.stem = nn.Conv2d(3 + cond_channels, widths[0], 4, stride=2, padding=1)  # to half resolution
+        self.down = nn.ModuleList()
+        self.downsample = nn.ModuleList()
+        for level, width in enumerate(widths):
+            c_in = widths[max(level - 1, 0)]
+            self.down.append(nn.ModuleList(ResBlock(c_in if b == 0 else width, width, config.temporal)
+                                           for b in range(config.blocks_per_level)))
+            if level + 1 < len(widths):
+                self.downsample.append(nn.Conv2d(width, width, 3, stride=2, padding=1))
+        self.middle = ResBlock(widths[-1], widths[-1], config.temporal)
+        self.up = nn.ModuleList()
+        for level in reversed(range(len(widths) - 1)):
+            self.up.append(ResBlock(widths[level + 1] + widths[level], widths[level], config.temporal))
+        self.head_norm = nn.GroupNorm(_groups(widths[0]), widths[0])
+        self.head = nn.Conv2d(widths[0] + cond_channels, HEAD_CHANNELS, 3, padding=1)
+        nn.init.zeros_(self.head.weight)
+        with torch.no_grad():  # start as "the static frame, with the robot where it is rendered"
+            self.head.bias.copy_(torch.tensor([0.0, 0.0, -ROBOT_LOGIT, -4.0, 0.0, 0.0, 0.0]))
+
+    # -- the interface shared with the other backbones ----------------------------------------------
+    def encode(self, video: torch.Tensor, streams: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Pixel space: the target is the video itself, the condition is the streams (static first)."""
+        return video, streams
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        return z
+
+    def drop_conditions(self, cond: torch.Tensor, state: torch.Tensor, keep: torch.Tensor
+                        ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Zero the rendered streams and the state of samples whose ``keep`` (B,) is False."""
+        keep_f = keep.to(cond.dtype)
+        cond = torch.cat([cond[:, :3], cond[:, 3:] * keep_f.view(-1, 1, 1, 1, 1)], dim=1)
+        return cond, state * keep_f.view(-1, 1, 1).to(state.dtype)
+
+    # -- network -------------------------------------------------------------------------------------
+    def forward(self, z: torch.Tensor, sigma: torch.Tensor, cond: torch.Tensor,
+                state: torch.Tensor | None = None) -> torch.Tensor:
+        """z (B,3,T,H,W), sigma (B,), cond (B,3+3S,T,H,W), state (B,T,D) -> velocity (B,3,T,H,W)."""
+        batch, _, frames, height, width = z.shape
+        x0_hat = self.predict_clean(z, sigma, cond, state)
+        s = sigma.clamp(min=MIN_SIGMA).view(-1, 1, 1, 1, 1).to(z.dtype)
+        return (z - x0_hat) / s
+
+    def predict_clean(self, z: torch.Tensor, sigma: torch.Tensor, cond: torch.Tensor,
+                      state: torch.Tensor | None = None) -> torch.Tensor:
+        """The clean video estimate (B, 3, T, H, W) in [-1, 1] units, composed as the module docstring says."""
+        batch, _, frames, height, width = z.shape
+        emb = self.time_embed(timestep_embedding(sigma.float()).to(z.dtype))[:, None]  # (B, 1, E)
+        if self.state_embed is not None:
+            emb = emb + self.state_embed(state.to(z.dtype))
+        emb = emb.expand(batch, frames, EMBED_DIM).reshape(batch * frames, EMBED_DIM)
+        cond_f = cond.transpose(1, 2).reshape(batch * frames, -1, height, width)  # (B*T, C, H, W)
+        x = self.stem(torch.cat([z.transpose(1, 2).reshape(batch * frames, 3, height, width), cond_f], dim=1))
+        skips = []
+        for level, blocks in enumerate(self.down):
+            for block in blocks:
+                x = self._run(block, x, emb, frames)
+            if level < len(self.downsample):
+                skips.append(x)
+                x = self.downsample[level](x)
+        x = self._run(self.middle, x, emb, frames)
+        for block in self.up:
+            skip = skips.pop()
+            x = F.interpolate(x, size=skip.shape[-2:], mode="nearest")
+            x = self._run(block, torch.cat([x, skip], dim=1), emb, frames)
+        x = F.interpolate(F.silu(self.head_norm(x)), size=(height, width), mode="bilinear", align_corners=False)
+        out = self.head(torch.cat([x, cond_f], dim=1))  # (B*T, 7, H, W)
+        static, robot = cond_f[:, :3], cond_f[:, 3:6] if self.layout.streams else None
+        flow_px = self.config.max_flow_px * torch.tanh(out[:, :2])
+        warped = warp(static, flow_px)
+        a_new, rgb_new = torch.sigmoid(out[:, 3:4]), torch.tanh(out[:, 4:7])
+        x0 = (1 - a_new) * warped + a_new * rgb_new
+        if robot is not None and self.layout.streams[0] == "robot_rgb":
+            # the rendered robot's pixels are where its mask is: non-black render
+            a_robot = torch.sigmoid(out[:, 2:3] + 2 * ROBOT_LOGIT * (robot.amax(dim=1, keepdim=True) > -0.99).to(z.dtype))
+            x0 = a_robot * robot + (1 - a_robot) * x0
+        return x0.view(batch, frames, 3, height, width).transpose(1, 2)
+
+    def _run(self, block: ResBlock, x: torch.Tensor, emb: torch.Tensor, frames: int) -> torch.Tensor:
+        if self.grad_checkpointing and self.training:
+            return torch.utils.checkpoint.checkpoint(block, x, emb, frames, use_reentrant=False)
+        return block(x, emb, frames)
+
+
+def warp(image: torch.Tensor, flow_px: torch.Tensor) -> torch.Tensor:
+    """Backward warp: ``out[y, x] = image[y + flow_y, x + flow_x]`` (bilinear, border padding).
+
+    image (N, C, H, W), flow_px (N, 2, H, W) in pixels, x first."""
+    n, _, height, width = image.shape
+    ys, xs = torch.meshgrid(torch.arange(height, dtype=image.dtype, device=image.device),
+                            torch.arange(width, dtype=image.dtype, device=image.device), indexing="ij")
+    gx = (xs + flow_px[:, 0]) * (2.0 / max(width - 1, 1)) - 1.0
+    gy = (ys + flow_px[:, 1]) * (2.0 / max(height - 1, 1)) - 1.0
+    grid = torch.stack([gx, gy], dim=-1)  # (N, H, W, 2)
+    return F.grid_sample(image, grid, mode="bilinear", padding_mode="border", align_corners=True)
