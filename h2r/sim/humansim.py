@@ -60,6 +60,9 @@ class HumanSimConfig:
     hand_length_scale: tuple[float, float] = (0.85, 1.15)
     moving_camera: float = 0.25  # probability that the clip is filmed by the scene's moving camera
     min_hand_visible: float = 0.8  # share of frames with most keypoints in view
+    camera_raise_m: float = 0.05  # the camera aims this far above the objects' centre, where the hand works
+    actor_azimuth: tuple[float, float] = (-1.0, 1.0)  # where the person is, about the vertical (radians) from
+    # straight across the table from the camera
 
 
 def check_config(cfg: HumanSimConfig) -> None:
@@ -415,7 +418,7 @@ def _in_view(uv: np.ndarray, z: np.ndarray, height: int, width: int, margin: flo
 
 def plan_clip(seed: int, index: int, cfg: HumanSimConfig) -> ClipPlan:
     """Draw scene, hand, camera and task for clip ``index`` of ``seed`` and script the motion; draws again
-    until the hand is in view for most of the clip and the target object at its start and end."""
+    until the hand is in view for most of the clip and the target object's centre throughout."""
     check_config(cfg)
     rng = np.random.default_rng([seed, index])
     for _ in range(MAX_ATTEMPTS):
@@ -423,12 +426,13 @@ def plan_clip(seed: int, index: int, cfg: HumanSimConfig) -> ClipPlan:
         task = cfg.tasks[int(rng.integers(len(cfg.tasks)))]
         hand = sample_hand(rng, "left" if rng.random() < cfg.left_hand else "right", cfg.hand_length_scale)
         camera = layout.cameras[1 if rng.random() < cfg.moving_camera else 0]
+        camera = replace(camera, target_m=tuple(np.add(camera.target_m, cfg.camera_raise_m * UP).tolist()))
         layout = replace(layout, cameras=(camera,))
         candidates = [i for i, o in enumerate(layout.objects) if task != "push" or o.shape not in ("sphere", "capsule")]
         if not candidates:
             continue
         target = candidates[int(rng.integers(len(candidates)))]
-        actor = _horizontal(camera.azimuth_start + math.pi + rng.uniform(-1.0, 1.0))  # where the person is
+        actor = _horizontal(camera.azimuth_start + math.pi + rng.uniform(*cfg.actor_azimuth))
         model = _world(layout, hand, cfg.height, cfg.width)
         rig = HandRig(model, HAND_PREFIX)
         planned = _task_keys(task, layout, target, hand, _Fitter(model, rig, layout.objects[target].name), actor, rng)
@@ -452,8 +456,8 @@ def _visible_enough(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig, cfg: Hu
     keypoints = _keypoints_world(plan, model, rig)
     uv, z = _project(K, plan.T_world_cam, keypoints)
     hand_seen = (_in_view(uv, z, cfg.height, cfg.width).sum(axis=1) >= 15).mean()
-    centres = plan.T_world_object[[0, -1], plan.target, :3, 3][:, None]  # (2, 1, 3)
-    uv_obj, z_obj = _project(K, plan.T_world_cam[[0, -1]], centres)
+    centres = plan.T_world_object[:, plan.target, None, :3, 3]  # (T, 1, 3)
+    uv_obj, z_obj = _project(K, plan.T_world_cam, centres)
     return bool(hand_seen >= cfg.min_hand_visible and _in_view(uv_obj, z_obj, cfg.height, cfg.width, 4.0).all())
 
 
