@@ -76,7 +76,7 @@ def test_keypoints_project_into_the_hand_mask_and_depth_meets_the_wrist(clips, t
     assert wrist.sum() >= 0.5 * T
     # the wrist joint lies inside the wrist, a couple of cm behind the skin seen (more where the forearm,
     # reaching toward the camera, hides it)
-    assert (gap > 0.005).all() and (gap < 0.08).all() and np.median(gap) < 0.05
+    assert (gap > 0.005).all() and (gap < 0.045).mean() > 0.7 and np.median(gap) < 0.04
     # depth back-projected with K and T_world_cam: what is neither hand nor object is mostly the table top z = 0
     _, truth = clips[task][1:]
     v_px, u_px = np.mgrid[0:H, 0:W]
