@@ -2,10 +2,10 @@
 lifts it.
 
 The clip is one `h2r humansim` clip (`h2r.sim.humansim`): a kinematic MuJoCo hand in a scene of the shared
-randomisation, drawn from a configuration chosen so that the scene is legible (three objects, the camera half
-a metre away and looking down, the hand coming from the side) at a seed and index whose target is the can. Being a simulated clip, it also
-holds its scene truth (scene MJCF, object poses and segmentation), so `h2r score` can score it. Deterministic;
-240x416 (the paper's 480x832 halved), 81 frames at 16 fps, some 8 MB.
+randomisation, drawn from a configuration chosen so that the scene is legible (three objects, the camera half a
+metre away and looking down, the hand coming from the side) at a seed and index whose target is the can. Being a
+simulated clip, it also holds its scene truth (scene MJCF, object poses and segmentation), so `h2r score` can
+score it. Deterministic; 240x416 (the paper's 480x832 halved), 81 frames at 16 fps, some 7 MB.
 
     python examples/make_hand_clip.py [-o examples/hand_clip.npz]
 """

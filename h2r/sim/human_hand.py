@@ -128,8 +128,8 @@ def hand_xml(hand: HandModel) -> str:
 {_vec(hand.point((0, -0.039, 0.074)))}" size="{0.014 * s_wid:.10g}" material="skin"/>
     <geom name="wrist" type="ellipsoid" pos="0 0 0" size="{_vec(np.array([0.017, 0.029, 0.035]) * s_wid)}" \
 material="skin"/>
-    <geom name="forearm" type="capsule" fromto="0 0 {-0.055 * s_len:.10g} 0 0 {-(0.055 + FOREARM_LENGTH_M) * s_len:.10g}" \
-size="{FOREARM_RADIUS_M * s_wid:.10g}" material="sleeve"/>
+    <geom name="forearm" type="capsule" fromto="0 0 {-0.055 * s_len:.10g} 0 0 \
+{-(0.055 + FOREARM_LENGTH_M) * s_len:.10g}" size="{FOREARM_RADIUS_M * s_wid:.10g}" material="sleeve"/>
     {fingers}{thumb}
   </body></worldbody>
 </mujoco>"""

@@ -31,7 +31,15 @@ from h2r.io import atomic_dir, save_json
 from h2r.provenance import provenance
 from h2r.sim.camera import SceneCameras, intrinsics
 from h2r.sim.human_hand import HandModel, HandRig, finger_flex, hand_xml, sample_hand
-from h2r.sim.scene import SCENE_PREFIX, SHAPES, SceneConfig, SceneLayout, SceneObject, build_world, sample_layout
+from h2r.sim.scene import (
+    SCENE_PREFIX,
+    SHAPES,
+    SceneConfig,
+    SceneLayout,
+    SceneObject,
+    build_world,
+    sample_layout,
+)
 
 TASKS = ("grasp_lift", "pick_place", "push", "reach")  # reach: no contact, no object moves
 HAND_PREFIX = "hand/"

@@ -44,8 +44,8 @@ def test_objects_rest_on_the_table_apart_and_within_the_size_range():
             assert lo * 0.5 <= min(a.half_size_m) and max(a.half_size_m[:2]) <= 2 * hi
             assert CFG.workspace_x_m[0] <= a.pos_m[0] <= CFG.workspace_x_m[1]
             for b in lay.objects[i + 1:]:
-                gap = np.linalg.norm(np.subtract(a.pos_m[:2], b.pos_m[:2])) - a.footprint_radius_m - b.footprint_radius_m
-                assert gap > CFG.min_gap_m - 1e-12
+                apart_m = np.linalg.norm(np.subtract(a.pos_m[:2], b.pos_m[:2]))
+                assert apart_m - a.footprint_radius_m - b.footprint_radius_m > CFG.min_gap_m - 1e-12
 
 
 def test_cameras_look_at_the_objects_from_0_4_to_1_m_and_see_every_object():
@@ -61,10 +61,9 @@ def test_cameras_look_at_the_objects_from_0_4_to_1_m_and_see_every_object():
             np.testing.assert_allclose(np.linalg.norm(poses[:, :3, 3] - lay.target_m, axis=1), cam.distance_m)
             K = intrinsics(cam.fovy, height, width)
             for T in poses:
-                centres = (xy_z := np.array([o.pos_m for o in lay.objects])) - T[:3, 3]
-                uv = centres @ T[:3, :3] @ K.T
+                uv = (np.array([o.pos_m for o in lay.objects]) - T[:3, 3]) @ T[:3, :3] @ K.T
                 uv = uv[:, :2] / uv[:, 2:]
-                assert (uv >= -0.5).all() and (uv <= [width - 0.5, height - 0.5]).all(), xy_z
+                assert (uv >= -0.5).all() and (uv <= [width - 0.5, height - 0.5]).all()
 
 
 def test_textured_world_compiles_with_named_scene_parts():
