@@ -39,7 +39,7 @@ from h2r.sim.scene import (
     robot_geom_ids,
     sample_layout,
 )
-from h2r.sim.tasks import GRIP_CLOSED, TASKS, TaskScripter, script_task
+from h2r.sim.tasks import GRIP_CLOSED, TASKS, TaskScripter, draw_task, script_task
 
 SETTLE_S = 0.25
 WELD_PREFIX = "grasp_weld/"
@@ -47,7 +47,8 @@ WELD_PREFIX = "grasp_weld/"
 
 @dataclass(frozen=True)
 class EpisodeConfig:
-    """Episode length, rate, image size, the randomisation ranges and whether grasps may weld."""
+    """Episode length, rate, image size, the tasks drawn from (odds ``TASK_WEIGHTS``), the randomisation ranges
+    and whether grasps may weld (module docstring)."""
 
     fps: float = 16.0
     n_frames: int = 96
@@ -226,7 +227,7 @@ def generate_episode(robot: Any, seed: int, index: int, cfg: EpisodeConfig | Non
     cfg = cfg or EpisodeConfig()
     rng = np.random.default_rng([seed, index])
     layout = sample_layout(rng, cfg.scene)
-    task = script_task(cfg.tasks[int(rng.integers(len(cfg.tasks)))], layout, rng)
+    task = script_task(draw_task(rng, cfg.tasks), layout, rng)
     actions, grip = TaskScripter(robot).actions(task, cfg.fps, cfg.n_frames, speed=float(rng.uniform(*cfg.speed)))
     arrays = simulate_episode(robot, layout, actions, cfg, hold=task.grasp & (grip >= GRIP_CLOSED))
     arrays.update(actions=actions, grip=grip, robot=robot.name, joint_names=np.array(robot.joint_names),

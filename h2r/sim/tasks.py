@@ -19,12 +19,13 @@ from h2r.sim.ik import GripIK, top_down_pose
 from h2r.sim.scene import SceneLayout, SceneObject
 
 TASKS = ("push", "pick_place", "reach", "failed_grasp")
+TASK_WEIGHTS = {"push": 0.35, "pick_place": 0.45, "reach": 0.1, "failed_grasp": 0.1}  # mostly moving objects
 GRASP_TASKS = ("pick_place", "failed_grasp")  # tasks whose hand closes on (or beside) an object
 HOME_GRIP_M = np.array([0.42, 0.0, 0.32])
 HOME_YAW = math.pi / 2  # closing axis along world y: the wrist joint sits mid-range on a Panda
 MIN_PAD_HEIGHT_M = 0.022  # a gripper's pads close no lower than this above the table
-PALM_CLEARANCE_M = 0.03  # object top below the knuckle plane: the palm's half thickness and a gap
-KNUCKLE_CLEARANCE_M = 0.01  # object's far side short of the knuckles along the fingers
+PALM_CLEARANCE_M = 0.022  # object top below the knuckle plane: the palm's half thickness and a gap
+KNUCKLE_REACH = 0.5  # the object's centre this many half-extents short of the knuckles: the fingers close on its top
 MISS_GAP_M = {"pinch": 0.035, "palm": 0.065}  # a failed grasp's hand passes this far beside the object
 PLACE_DISTANCE_M = (0.08, 0.14)  # how far a pick-and-place carries its object
 LIFT_M = 0.14  # lift height of a carried object above its grasp pose
@@ -93,6 +94,15 @@ def _place_xy(rng: np.random.Generator, layout: SceneLayout, obj: SceneObject) -
     return c + np.array([0.0, 0.1 if c[1] < 0 else -0.1])
 
 
+def draw_task(rng: np.random.Generator, tasks: tuple[str, ...]) -> str:
+    """One of ``tasks``, drawn with the odds of ``TASK_WEIGHTS``."""
+    unknown = [t for t in tasks if t not in TASKS]
+    if unknown or not tasks:
+        raise H2RError(f"unknown task {', '.join(unknown) or '(none given)'}; choose from {', '.join(TASKS)}")
+    weights = np.array([TASK_WEIGHTS[t] for t in tasks])
+    return tasks[int(rng.choice(len(tasks), p=weights / weights.sum()))]
+
+
 def script_task(name: str, layout: SceneLayout, rng: np.random.Generator) -> ScriptedTask:
     """Waypoints of task ``name`` on a random object of ``layout``."""
     if name not in TASKS:
@@ -135,8 +145,8 @@ class HandGrasp:
     ``pinch`` (a gripper: closing leaves the fingertips' midpoint in place): fingers down (``down_ee``), the
     closing axis (``forward_ee``) across the object at the task's yaw, the pads' midpoint (``centre_ee``) at the
     object's centre. ``palm`` (a dexterous hand): palm normal down, fingers (``forward_ee``) pointing away from
-    the robot base; the object's top ``PALM_CLEARANCE_M`` below the knuckle plane and its far side
-    ``KNUCKLE_CLEARANCE_M`` short of the knuckles (``centre_ee``: the knuckles' centre).
+    the robot base; the object's top ``PALM_CLEARANCE_M`` below the knuckle plane and its centre
+    ``KNUCKLE_REACH`` half-extents short of the knuckles (``centre_ee``: the knuckles' centre).
     """
 
     kind: str
@@ -156,7 +166,7 @@ class HandGrasp:
         if self.kind == "pinch":  # tiny objects: pads no lower than MIN_PAD_HEIGHT_M
             T[:3, 3] = self.centre_ee + self.down_ee * max(0.0, MIN_PAD_HEIGHT_M - obj.half_size_m[2])
         else:
-            T[:3, 3] = (self.centre_ee - self.forward_ee * (KNUCKLE_CLEARANCE_M + _extent_along(obj, yaw))
+            T[:3, 3] = (self.centre_ee - self.forward_ee * KNUCKLE_REACH * _extent_along(obj, yaw)
                         + self.down_ee * (PALM_CLEARANCE_M + obj.half_size_m[2]))
         return T
 

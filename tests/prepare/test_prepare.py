@@ -113,3 +113,25 @@ def test_a_stopped_run_leaves_nothing_and_a_full_folder_needs_overwrite(episodes
     assert "not empty" in err and "--overwrite" in err and "\n" not in err and (out / "stale.npz").exists()
     assert main([*args, "--overwrite"]) == 0
     assert not (out / "stale.npz").exists() and (out / "summary.json").is_file()
+
+
+def test_summary_reports_moving_object_pixels(episodes: Path, tmp_path: Path) -> None:
+    summary = prepare_clips(episodes, tmp_path, PrepareConfig(frames=F, height=H, width=W, heldout_fraction=0.0),
+                            load_robot)
+    ep = np.load(episodes / "episode_000000.npz")
+    counts = []  # independent of prepare: objects that leave their window-start place by > 1 cm or turn > 0.1 rad
+    for entry in summary["clips"]:
+        cam, start = entry["clip"].split("_")[2], int(entry["clip"].split("_")[3])
+        poses = ep["T_world_object"][start:start + F]
+        shift = np.linalg.norm(poses[:, :, :3, 3] - poses[:1, :, :3, 3], axis=-1).max(axis=0)
+        cos = (np.einsum("nji,tnji->tn", poses[0, :, :3, :3], poses[:, :, :3, :3]) - 1) / 2
+        moved = (shift > 0.01) | (np.arccos(np.clip(cos, -1, 1)).max(axis=0) > 0.1)
+        px = np.isin(ep[f"{cam}.object_seg"][start:start + F], 1 + np.nonzero(moved)[0]).sum(axis=(1, 2))
+        assert entry["moving_object_share"] == pytest.approx(px.mean() / (H * W))
+        counts.append(px)
+    stats = summary["moving_objects"]
+    assert stats["clips"] == len(counts) and stats["size"] == [H, W]
+    assert stats["pixel_share"] == pytest.approx(np.concatenate(counts).sum() / (len(counts) * F * H * W))
+    moving = [c for c in counts if c.sum() > 0]
+    assert stats["clips_with_moving_objects"] == len(moving)
+    assert stats["px_per_frame_where_moving"] == pytest.approx(np.concatenate(moving).mean() if moving else 0.0)

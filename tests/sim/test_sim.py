@@ -83,3 +83,62 @@ def test_raw_trajectory_clips_to_limits(robot) -> None:
     np.testing.assert_array_equal(raw[0], robot.q_lower)
     np.testing.assert_array_equal(raw[1], robot.q_upper)
     np.testing.assert_array_equal(raw[2], actions[2])
+
+
+def _lift_and_shift(ep) -> tuple[np.ndarray, np.ndarray]:
+    p = ep["T_world_object"][:, :, :3, 3]
+    return (p[:, :, 2] - p[0, :, 2]).max(axis=0), np.linalg.norm(p[-1, :, :2] - p[0, :, :2], axis=-1)
+
+
+def _relative_to_hand(ep, robot, k: int) -> np.ndarray:
+    """Object k's position (T, 3) in the ee frame, from the logged joints (Pinocchio FK, independent of MuJoCo)."""
+    out = []
+    for q, T_world_object in zip(ep["q"], ep["T_world_object"][:, k]):
+        T_base_ee = robot.frame_pose(q, robot.ee_frame)
+        out.append(np.linalg.solve(T_base_ee, T_world_object[:, 3])[:3])
+    return np.array(out)
+
+
+def test_dexterous_grasp_lifts_with_a_stated_weld() -> None:
+    robot = load_robot("panda_inspire")
+    ep = generate_episode(robot, 0, 1, EpisodeConfig(height=16, width=16, tasks=("pick_place",)))
+    lift, _ = _lift_and_shift(ep)
+    k = int(np.argmax(lift))
+    assert lift[k] >= 0.05, f"the hand should lift the object >= 5 cm, got {lift[k]:.3f} m"
+    weld = ep["grasp_weld"][:, k]
+    assert weld.any() and not weld[-1], "welded during the carry, released at the end"
+    assert not ep["grasp_weld"][:, np.arange(len(lift)) != k].any(), "only the grasped object is welded"
+    assert (ep["grip"][weld] >= 0.5).all(), "the weld holds only while the hand is commanded closed"
+    held = np.nonzero(weld)[0]
+    relative = _relative_to_hand(ep, robot, k)[held[0] + 1:held[-1] + 1]
+    assert np.abs(relative - relative[0]).max() < 0.01, "a held object keeps its place in the hand"
+    assert ep["contact"][held[0]], "the weld switches on at a touch"
+
+
+@pytest.mark.slow  # one more 96-frame episode
+def test_without_the_weld_the_dexterous_hand_does_not_lift() -> None:
+    robot = load_robot("panda_inspire")
+    cfg = EpisodeConfig(height=16, width=16, tasks=("pick_place",), grasp_weld=False)
+    ep = generate_episode(robot, 0, 1, cfg)
+    assert not ep["grasp_weld"].any() and _lift_and_shift(ep)[0].max() < 0.05
+
+
+def test_push_moves_an_object_without_welding() -> None:
+    robot = load_robot("panda_inspire")
+    ep = generate_episode(robot, 0, 2, EpisodeConfig(height=16, width=16, tasks=("push",)))
+    assert _lift_and_shift(ep)[1].max() >= 0.03 and not ep["grasp_weld"].any()
+
+
+def test_object_segmentation_matches_the_projected_object_centres(robot) -> None:
+    ep = generate_episode(robot, 2, 0, EpisodeConfig(n_frames=4, height=96, width=128))
+    hits = 0
+    for cam in ep["cameras"]:
+        K, T_world_cam, seg = ep[f"{cam}.K"], ep[f"{cam}.T_world_cam"][-1], ep[f"{cam}.object_seg"][-1]
+        assert seg.dtype == np.uint8 and seg.max() <= len(ep["object_names"])
+        for k, T_world_object in enumerate(ep["T_world_object"][-1]):
+            p_cam = np.linalg.solve(T_world_cam, T_world_object[:, 3])[:3]
+            u, v = np.rint((K @ p_cam)[:2] / p_cam[2]).astype(int)
+            if 0 <= v < 96 and 0 <= u < 128 and not ep[f"{cam}.robot_mask"][-1, v, u]:
+                assert seg[v, u] == k + 1, f"camera {cam}: object {k}'s centre shows label {seg[v, u]}"
+                hits += 1
+    assert hits >= 2, "some object centres should be in view"
