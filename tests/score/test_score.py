@@ -120,3 +120,23 @@ def test_refuses_clips_of_different_sizes(tmp_path, capsys, clip_dir):
 
 def test_refuses_an_unknown_robot(tmp_path, capsys, clip_dir):
     assert "unknown robot" in _refused(tmp_path, capsys, [str(clip_dir), "--robot", "no_such_robot"])
+
+
+@pytest.mark.slow
+def test_on_humansim_clips_overlay_beats_static_on_lifts_and_reaches_have_no_object_score(tmp_path):
+    humansim = pytest.importorskip("h2r.sim.humansim")
+    from h2r.formats.scene_truth import save_simulated_clip as save
+    from h2r.score import score_clip
+
+    cfg, found = humansim.HumanSimConfig(height=H, width=W, n_frames=2 * FRAMES), {"grasp_lift": [], "reach": []}
+    for index in range(16):
+        clip, truth = humansim.simulate_clip(11, index, cfg)
+        if truth.task in found and len(found[truth.task]) < 2:
+            save(tmp_path / f"clip_{index:05d}.npz", clip, truth)
+            found[truth.task].append(tmp_path / f"clip_{index:05d}.npz")
+    assert len(found["grasp_lift"]) == 2 and found["reach"]
+    lifts = [score_clip(p, ScoreConfig()).record["methods"] for p in found["grasp_lift"]]
+    overlay, static = (np.mean([m[k]["object_psnr"] for m in lifts]) for k in ("overlay", "static"))
+    assert overlay > static
+    reach = score_clip(found["reach"][0], ScoreConfig()).record
+    assert reach["moved_objects"] == [] and np.isnan(reach["methods"]["static"]["object_psnr"])
