@@ -27,7 +27,7 @@ import numpy as np
 
 from h2r import __version__
 from h2r.errors import H2RError
-from h2r.formats.hand_clip import HandClip
+from h2r.formats.hand_clip import HandClip, require_scene_images
 from h2r.formats.streams import StreamsBundle, save_streams
 from h2r.formats.trajectory import Trajectory, save_trajectory
 from h2r.formats.video import even_size, write_mp4
@@ -67,6 +67,12 @@ class ConvertConfig:
     steps: int | None = None
     """Sampling steps (None: the model's default)."""
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.steps is not None and self.steps < 1:
+            raise H2RError(f"steps must be at least 1 (or None for the model's default), got {self.steps}")
+        if self.seed < 0:
+            raise H2RError(f"seed must be >= 0, got {self.seed}")
 
 
 def _noop(stage: str, n: int | None) -> None:
@@ -230,6 +236,7 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
     with atomic_dir(out_dir, overwrite=overwrite) as tmp, ThreadPoolExecutor(max_workers=3) as writer:
         progress("load", None)
         fmt, clip = timed("load", load_input, input_path, **loader_options)
+        require_scene_images(clip)
         progress("retarget", None)
         trajectory, retarget_report = timed("retarget", retarget_stage, clip, cfg)
         warnings += retarget_report.get("warnings", [])

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -124,5 +125,8 @@ class ClipDataset(Dataset):
 
 
 def _split_of(path: Path) -> str:
-    with np.load(path, allow_pickle=False) as data:
-        return str(data["split"]) if "split" in data.files else "train"
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return str(data["split"]) if "split" in data.files else "train"
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise WorldModelError(f"{path}: not a readable clip .npz ({exc})") from None

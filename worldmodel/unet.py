@@ -114,7 +114,6 @@ class VideoUNet(nn.Module):
     def forward(self, z: torch.Tensor, sigma: torch.Tensor, cond: torch.Tensor,
                 state: torch.Tensor | None = None) -> torch.Tensor:
         """z (B,3,T,H,W), sigma (B,), cond (B,3+3S,T,H,W), state (B,T,D) -> velocity (B,3,T,H,W)."""
-        batch, _, frames, height, width = z.shape
         x0_hat = self.predict_clean(z, sigma, cond, state)
         s = sigma.clamp(min=MIN_SIGMA).view(-1, 1, 1, 1, 1).to(z.dtype)
         return (z - x0_hat) / s
@@ -164,7 +163,7 @@ def warp(image: torch.Tensor, flow_px: torch.Tensor) -> torch.Tensor:
     """Backward warp: ``out[y, x] = image[y + flow_y, x + flow_x]`` (bilinear, border padding).
 
     image (N, C, H, W), flow_px (N, 2, H, W) in pixels, x first."""
-    n, _, height, width = image.shape
+    height, width = image.shape[-2:]
     ys, xs = torch.meshgrid(torch.arange(height, dtype=image.dtype, device=image.device),
                             torch.arange(width, dtype=image.dtype, device=image.device), indexing="ij")
     gx = (xs + flow_px[:, 0]) * (2.0 / max(width - 1, 1)) - 1.0

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from h2r.cli._common import parse_size, print_json, progress_bar
+from h2r.cli._common import nonnegative_int, parse_size, positive_int, print_json, progress_bar
 from h2r.cli.retarget import MODES, base_pose
 from h2r.formats.hand_clip import SIDES
 
@@ -44,8 +44,8 @@ def add_conversion_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--size", type=parse_size, help="stream size HxW (default: the input's image size)")
     p.add_argument("--no-generate", action="store_true", help="stop after the streams (no world model)")
     p.add_argument("--model", help="world-model checkpoint (default: the one shipped in checkpoints/default)")
-    p.add_argument("--steps", type=int, help="sampling steps (default: the model's)")
-    p.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    p.add_argument("--steps", type=positive_int, help="sampling steps (default: the model's)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="sampling seed (default 0)")
     p.add_argument("--side", choices=SIDES, default="right", help="videos only: which hand (default right)")
 
 

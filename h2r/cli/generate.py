@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from h2r.cli._common import finite_float, nonnegative_int, positive_int
 
@@ -27,15 +26,12 @@ def run(args: argparse.Namespace) -> int:
     from h2r.formats.streams import load_streams
     from h2r.formats.video import even_size, write_mp4
     from h2r.images import resize_frames
+    from h2r.io import check_writable
     from render.depth import encode_depth
     from worldmodel.checkpoint import load_checkpoint
-    from h2r.io import check_writable, load_json
     from worldmodel.sample import generate
 
     check_writable(args.output)
-    meta = Path(args.streams) / "meta.json"
-    if meta.is_file() and not isinstance(load_json(meta), dict):  # named here: load_streams does not
-        raise H2RError(f"{meta}: not a streams meta.json (a JSON object); write the bundle again with `h2r render`")
     bundle = load_streams(args.streams)
     model = load_checkpoint(args.model)
     if model.layout.uses_state:

@@ -18,7 +18,6 @@ Each array file is a compressed npz holding one array under its stream name.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +28,7 @@ import numpy as np
 
 from h2r.errors import H2RError
 from h2r.formats.video import even_size, write_mp4
-from h2r.io import atomic_dir, load_npz, save_json, save_npz
+from h2r.io import atomic_dir, load_json, load_npz, save_json, save_npz
 from render.depth import FAR_M, NEAR_M, encode_depth
 
 STREAMS = {"static_rgb": np.uint8, "scene_depth": np.float32, "robot_rgb": np.uint8, "robot_depth": np.float32,
@@ -101,7 +100,10 @@ def load_streams(path: str | os.PathLike) -> StreamsBundle:
     path = Path(path)
     if not (path / "meta.json").is_file():
         raise H2RError(f"{path}: not a streams bundle (no meta.json); write one with `h2r render`")
-    meta = json.loads((path / "meta.json").read_text())
+    meta = load_json(path / "meta.json")
+    if not isinstance(meta, dict):
+        raise H2RError(f"{path / 'meta.json'}: expected a JSON object of the streams' camera, size and robot; "
+                       "write the bundle again with `h2r render`")
     arrays = {}
     for name in STREAMS:
         data = load_npz(path / f"{name}.npz")
