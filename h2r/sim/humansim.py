@@ -172,7 +172,7 @@ class _Fitter:
 
     def close_fingers(self, T_world_hand: np.ndarray, iterations: int = 14) -> np.ndarray:
         """Per-finger closure (5,) at which each finger first touches the object or the table (a fist if never)."""
-        lo, hi = np.full(5, -0.2), np.full(5, 1.6)
+        lo, hi = np.full(5, -0.5), np.full(5, 1.6)
         for _ in range(iterations):
             mid = 0.5 * (lo + hi)
             self.pose(T_world_hand, mid)
@@ -209,33 +209,47 @@ class _Grasp:
 def _grasp(fitter: _Fitter, hand: HandModel, obj: SceneObject, approach: np.ndarray,
            rng: np.random.Generator) -> _Grasp:
     """A power grasp of ``obj`` with the hand coming along ``approach`` (horizontal unit): from the side for
-    tall objects (thumb up), from above otherwise (palm down, fingers across the object's narrow side)."""
+    tall objects (thumb up, the fingers tilted down as far as the table allows, so the thumb wraps the side),
+    from above otherwise (palm down, fingers across the object's narrow side)."""
     R_obj = Rotation.from_euler("z", obj.yaw).as_matrix()
     ax, ay = R_obj[:, 0], R_obj[:, 1]
     centre = np.asarray(obj.pos_m)
-    open_curl = np.full(5, -0.1)
+    mirror = 1.0 if hand.side == "right" else -1.0
     if 2 * obj.half_size_m[2] >= SIDE_GRASP_MIN_HEIGHT_M * hand.length_scale:
-        palm_normal = np.cross(UP, approach) * (1.0 if hand.side == "right" else -1.0)
+        palm_normal = np.cross(UP, approach) * mirror
         if obj.shape == "box":  # palm flat on a face
             palm_normal = _snap(palm_normal, [ax, ay])
-        fingers = np.cross(palm_normal, UP) * (1.0 if hand.side == "right" else -1.0)  # thumb up
-        R = _frame(palm_normal, fingers) @ Rotation.from_euler("x", rng.uniform(-0.25, 0.05)).as_matrix()
+        fingers = np.cross(palm_normal, UP) * mirror  # thumb up
+        tilt = mirror * rng.uniform(0.3, 0.55)
+        tilts = [Rotation.from_euler("x", f * tilt).as_matrix() for f in (1.0, 0.6, 0.3, 0.0)]
+        R_grasp = [_frame(palm_normal, fingers) @ R_tilt for R_tilt in tilts]
         anchor = hand.point((0.0, 0.012, 0.062))
-        low = (0.048 + 0.008) * hand.width_scale + abs(anchor[1]) + 0.008  # the little finger clears the table
-        height = min(max(obj.half_size_m[2], low), 2 * obj.half_size_m[2] - 0.01)
-        point = np.r_[centre[:2], height]
+        highest = 2 * obj.half_size_m[2] - 0.02  # the grasp point stays 2 cm under the top
+        point = np.r_[centre[:2], min(obj.half_size_m[2], highest)]
         backoff = -palm_normal + 0.5 * UP
     else:
         narrow = ay if obj.half_size_m[0] >= obj.half_size_m[1] else ax  # the fingers wrap across it
         round_ = obj.shape in ("sphere", "cylinder") or abs(obj.half_size_m[0] - obj.half_size_m[1]) < 0.005
         fingers = approach if round_ else _snap(approach, [narrow])
-        R = _frame(-UP, fingers) @ Rotation.from_euler("y", rng.uniform(-0.15, 0.1)).as_matrix()
+        R_grasp = [_frame(-UP, fingers) @ Rotation.from_euler("y", rng.uniform(-0.15, 0.1)).as_matrix()]
         anchor = hand.point((0.0, -0.005, 0.07))
-        point = centre.copy()
+        point, highest = centre, centre[2]
         backoff = UP - 0.3 * fingers
-    T = _pose(R, point - R @ anchor)
-    T = fitter.slide_to_touch(T, R[:, 0], open_curl, fitter.rig.palm_geoms, PALM_GAP_M)
-    return _Grasp(T, fitter.close_fingers(T), backoff / np.linalg.norm(backoff))
+    for R in R_grasp:  # the first orientation whose hand clears the table, the grasp point raised if need be
+        height = point[2]
+        for _ in range(3):
+            at = np.r_[point[:2], height]
+            T = fitter.slide_to_touch(_pose(R, at - R @ anchor), R[:, 0], np.full(5, -0.1), fitter.rig.palm_geoms,
+                                      PALM_GAP_M)
+            curl = fitter.close_fingers(T)
+            fitter.pose(T, curl)
+            deficit = TABLE_CLEARANCE_M - fitter.distance(fitter.rig.geom_ids, [fitter.table_geom])
+            if deficit <= 0 or height >= highest:
+                break
+            height = min(height + deficit + 0.002, highest)
+        if deficit <= 0:
+            break
+    return _Grasp(T, curl, backoff / np.linalg.norm(backoff))
 
 
 def _push_direction(layout: SceneLayout, target: int, approach: np.ndarray, distance_m: float) -> np.ndarray | None:

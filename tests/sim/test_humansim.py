@@ -205,3 +205,17 @@ def test_cli_writes_clips_and_a_summary(tmp_path: Path):
     share = np.isin(truth.object_seg, np.flatnonzero(truth.moved) + 1).mean()
     assert entry["moving_object_pixel_share"] == pytest.approx(share)
     assert main(["humansim", "-o", str(out), "--clips", "1", "--size", "32x48", "--frames", "16"]) == 2  # not empty
+
+
+@pytest.mark.slow  # two spawned workers
+def test_cli_workers_give_the_same_clips(tmp_path: Path):
+    args = ["humansim", "--clips", "2", "--seed", "9", "--size", "32x48", "--frames", "16"]
+    assert main([*args, "-o", str(tmp_path / "one")]) == 0
+    assert main([*args, "-o", str(tmp_path / "two"), "--workers", "2"]) == 0
+    for name in ("clip_00000.npz", "clip_00001.npz"):
+        one, two = (np.load(tmp_path / d / name) for d in ("one", "two"))
+        assert sorted(one.files) == sorted(two.files)
+        for key in one.files:
+            np.testing.assert_array_equal(one[key], two[key], err_msg=key)
+    summaries = [json.loads((tmp_path / d / "summary.json").read_text())["clips"] for d in ("one", "two")]
+    assert summaries[0] == summaries[1]
