@@ -22,10 +22,10 @@ from h2r.formats.scene_truth import save_simulated_clip  # noqa: E402
 from h2r.sim.humansim import HumanSimConfig, simulate_clip  # noqa: E402
 from h2r.sim.scene import SceneConfig  # noqa: E402
 
-SEED, INDEX = 0, 53  # the target of this draw is a red checked can, 6.6 cm wide and 11 cm tall
+SEED, INDEX = 0, 39  # the target of this draw is a red checked can, 8.2 cm wide and 11 cm tall
 CONFIG = HumanSimConfig(
     height=240, width=416, n_frames=81, fps=16.0, tasks=("grasp_lift",), left_hand=0.0, moving_camera=0.0,
-    camera_raise_m=0.09, actor_azimuth=(-1.5, -1.1),  # the person sits to the camera's right
+    camera_raise_m=0.13, actor_azimuth=(-1.5, -1.1),  # the person sits to the camera's right
     scene=SceneConfig(n_objects=(3, 3), shapes=("cylinder", "box", "sphere"), tables=("checked-cloth",),
                       half_size_m=(0.03, 0.045), textured_objects=0.5, camera_distance_m=(0.5, 0.55),
                       camera_elevation=(0.7, 0.9), camera_azimuth=(-0.8, 0.8)))

@@ -47,7 +47,8 @@ UP = np.array([0.0, 0.0, 1.0])
 TOUCH_M = 0.001  # a finger stops closing this close to the object (or the table)
 PALM_GAP_M = 0.003  # palm surface to object at the grasp
 TABLE_CLEARANCE_M = 0.005  # the hand's lowest point above the table while pushing
-REACH_CLEARANCE_M = 0.03  # reach: the hand stays this far from every object
+REACH_CLEARANCE_M = 0.03  # reach: the hand stays this far from every object at its closest
+PENETRATION_M = 0.002  # a clip is drawn again when the hand sinks deeper into the table or an object it does not hold
 SIDE_GRASP_MIN_HEIGHT_M = 0.072  # objects at least this tall (times the hand length scale) are grasped from the side
 TABLE_REGION_M = ((-0.1, 0.8), (-0.45, 0.45))  # where placed and pushed objects may end up (x, y)
 MAX_ATTEMPTS = 40
@@ -231,7 +232,7 @@ def _grasp(fitter: _Fitter, hand: HandModel, obj: SceneObject, approach: np.ndar
         narrow = ay if obj.half_size_m[0] >= obj.half_size_m[1] else ax  # the fingers wrap across it
         round_ = obj.shape in ("sphere", "cylinder") or abs(obj.half_size_m[0] - obj.half_size_m[1]) < 0.005
         fingers = approach if round_ else _snap(approach, [narrow])
-        R_grasp = [_frame(-UP, fingers) @ Rotation.from_euler("y", rng.uniform(-0.15, 0.1)).as_matrix()]
+        R_grasp = [_frame(-UP, fingers) @ Rotation.from_euler("y", rng.uniform(0.05, 0.3)).as_matrix()]  # forearm up
         anchor = hand.point((0.0, -0.005, 0.07))
         point, highest = centre, centre[2]
         backoff = UP - 0.3 * fingers
@@ -440,7 +441,8 @@ def _in_view(uv: np.ndarray, z: np.ndarray, height: int, width: int, margin: flo
 
 def plan_clip(seed: int, index: int, cfg: HumanSimConfig) -> ClipPlan:
     """Draw scene, hand, camera and task for clip ``index`` of ``seed`` and script the motion; draws again
-    until the hand is in view for most of the clip and the target object's centre throughout."""
+    until the hand is in view for most of the clip, the target object's centre throughout, and the hand passes
+    through neither the table nor the objects it does not hold."""
     check_config(cfg)
     rng = np.random.default_rng([seed, index])
     for _ in range(MAX_ATTEMPTS):
@@ -467,7 +469,7 @@ def plan_clip(seed: int, index: int, cfg: HumanSimConfig) -> ClipPlan:
             int(frames[span[0]]), int(frames[span[1]])), how)
         T_world_cam = camera.poses(cfg.n_frames)
         plan = ClipPlan(layout, hand, task, target, T_world_hand, curl, T_world_object, T_world_cam)
-        if _visible_enough(plan, model, rig, cfg):
+        if _visible_enough(plan, model, rig, cfg) and _clear_of_the_scene(plan, model, rig):
             return plan
     raise H2RError(f"no clip with the hand in view after {MAX_ATTEMPTS} draws (seed {seed}, index {index}); "
                    "widen the camera ranges of the scene configuration")
@@ -483,15 +485,32 @@ def _visible_enough(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig, cfg: Hu
     return bool(hand_seen >= cfg.min_hand_visible and _in_view(uv_obj, z_obj, cfg.height, cfg.width, 4.0).all())
 
 
+def _clear_of_the_scene(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig) -> bool:
+    """Whether the hand stays out of the table and of every object it does not handle (all objects in a reach),
+    by more than PENETRATION_M, in every other frame."""
+    data = mujoco.MjData(model)
+    others = [model.geom(SCENE_PREFIX + o.name).id for k, o in enumerate(plan.layout.objects)
+              if k != plan.target or plan.task == "reach"]
+    scene = [model.geom(SCENE_PREFIX + "table").id, *others]
+    object_adr = [int(model.joint(SCENE_PREFIX + o.name).qposadr[0]) for o in plan.layout.objects]
+    for t in range(0, len(plan.T_world_hand), 2):
+        _set_state(model, data, rig, plan, t, object_adr, forward=False)
+        if min(mujoco.mj_geomDistance(model, data, int(g), s, 0.05, None) for g in rig.geom_ids
+               for s in scene) < -PENETRATION_M:
+            return False
+    return True
+
+
 def _set_state(model: mujoco.MjModel, data: mujoco.MjData, rig: HandRig, plan: ClipPlan, t: int,
-               object_adr: list[int]) -> None:
+               object_adr: list[int], forward: bool = True) -> None:
+    """Objects and hand at frame ``t``; then ``mj_forward`` (for rendering) or only the kinematics."""
     data.qpos[:] = model.qpos0
     for adr, T in zip(object_adr, plan.T_world_object[t]):
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T[:3, :3]).reshape(-1))
         data.qpos[adr:adr + 3], data.qpos[adr + 3:adr + 7] = T[:3, 3], quat
     rig.set_pose(data, plan.T_world_hand[t], finger_flex(plan.curl[t]))
-    mujoco.mj_forward(model, data)
+    (mujoco.mj_forward if forward else mujoco.mj_kinematics)(model, data)
 
 
 def _keypoints_world(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig) -> np.ndarray:

@@ -115,6 +115,11 @@ def test_the_task_moves_exactly_its_target_and_nothing_sinks_into_the_table(clip
         world = np.einsum("tij,mj->tmi", truth.T_world_object[:, k, :3, :3], _box_corners(obj.half_size_m))
         lowest = (world[..., 2] + truth.T_world_object[:, k, None, 2, 3]).min()
         assert lowest > -1e-9, (obj.name, lowest)
+    # reachable by an arm standing on the table: the wrist above the table, within 0.7 m of the objects
+    wrist = plan.T_world_hand[:, :3, 3]
+    centres = np.array([o.pos_m for o in plan.layout.objects])
+    assert (wrist[:, 2] > 0.02).all()
+    assert np.linalg.norm(wrist[:, None] - centres[None], axis=-1).max() < 0.7
     start, end = truth.T_world_object[0, plan.target], truth.T_world_object[-1, plan.target]
     if task == "grasp_lift":
         assert end[2, 3] - start[2, 3] > 0.06  # lifted
