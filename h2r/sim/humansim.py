@@ -486,17 +486,19 @@ def _visible_enough(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig, cfg: Hu
 
 
 def _clear_of_the_scene(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig) -> bool:
-    """Whether the hand stays out of the table and of every object it does not handle (all objects in a reach),
-    by more than PENETRATION_M, in every other frame."""
+    """Whether, in every other frame, the hand sinks at most PENETRATION_M into the table and the objects it does
+    not hold, and never touches the target of a reach."""
     data = mujoco.MjData(model)
-    others = [model.geom(SCENE_PREFIX + o.name).id for k, o in enumerate(plan.layout.objects)
-              if k != plan.target or plan.task == "reach"]
-    scene = [model.geom(SCENE_PREFIX + "table").id, *others]
+    table = model.geom(SCENE_PREFIX + "table").id
+    limits = {table: -PENETRATION_M}  # geom -> the least distance allowed
+    for k, obj in enumerate(plan.layout.objects):
+        if k != plan.target or plan.task == "reach":
+            limits[model.geom(SCENE_PREFIX + obj.name).id] = 0.0 if k == plan.target else -PENETRATION_M
     object_adr = [int(model.joint(SCENE_PREFIX + o.name).qposadr[0]) for o in plan.layout.objects]
     for t in range(0, len(plan.T_world_hand), 2):
         _set_state(model, data, rig, plan, t, object_adr, forward=False)
-        if min(mujoco.mj_geomDistance(model, data, int(g), s, 0.05, None) for g in rig.geom_ids
-               for s in scene) < -PENETRATION_M:
+        if any(mujoco.mj_geomDistance(model, data, int(g), other, 0.05, None) < least
+               for other, least in limits.items() for g in rig.geom_ids):
             return False
     return True
 
