@@ -84,8 +84,8 @@ def signal_trajectory(robot: Any, ep: dict[str, np.ndarray], signal: str, start:
 def moving_object_coverage(ep: dict[str, np.ndarray], cam: str, start: int, frames: int, height: int,
                            width: int) -> np.ndarray | None:
     """Per frame of a clip, the pixels (area coverage at ``height`` x ``width``) showing an object that moves in
-    the clip; None for an episode without object segmentation."""
-    if f"{cam}.object_seg" not in ep:
+    the clip; None for an episode without object segmentation or scene."""
+    if f"{cam}.object_seg" not in ep or "scene_xml" not in ep:
         return None
     window = slice(start, start + frames)
     truth = SceneTruth(scene_xml=str(ep["scene_xml"]), object_names=tuple(str(o) for o in ep["object_names"]),

@@ -42,10 +42,13 @@ def load_episode(path: str | os.PathLike) -> dict[str, np.ndarray]:
 
 
 def episode_stats(arrays: dict[str, Any]) -> dict[str, Any]:
-    """What an episode did to its objects: the highest lift and the farthest table-plane shift of any object
-    (metres, from its first-frame pose), and the frames in which the grasp weld held one."""
+    """What an episode did to its objects (metres, from their first-frame poses): the highest lift of the task's
+    object (of any object when the task handles none), the farthest table-plane shift of any object, and the
+    frames in which the grasp weld held one."""
     p = np.asarray(arrays["T_world_object"])[:, :, :3, 3]  # (T, N, 3)
-    return {"lift_m": float((p[:, :, 2] - p[0, :, 2]).max()),
+    lift = (p[:, :, 2] - p[0, :, 2]).max(axis=0)
+    k = int(arrays.get("task_object", -1))
+    return {"lift_m": float(lift[k] if k >= 0 else lift.max()),
             "shift_m": float(np.linalg.norm(p[:, :, :2] - p[0, :, :2], axis=-1).max()),
             "grasp_weld_frames": int(np.asarray(arrays["grasp_weld"]).any(axis=1).sum())}
 

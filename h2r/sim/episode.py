@@ -4,7 +4,8 @@ Arrays (the DESIGN.md robot-episode contract; T frames at ``fps``, N objects):
 ``actions (T, nq)`` joint targets (``actions[t]`` is held from frame t to t+1), ``grip (T,)`` the commanded hand
 closure (0 open, 1 closed), ``q``/``qvel (T, nq)`` logged joint states at frame times, ``contact (T,)`` the robot
 touched the scene since the previous frame, ``grasp_weld (T, N)`` the grasp weld (below) holds object k from
-frame t to t+1, ``T_world_object (T, N, 4, 4)``, ``T_world_base (4, 4)``, and per camera ``c`` (names in
+frame t to t+1, ``T_world_object (T, N, 4, 4)``, ``task_object`` the index of the object the task handles (-1 none),
+``T_world_base (4, 4)``, and per camera ``c`` (names in
 ``cameras``): ``c.rgb (T, H, W, 3) uint8``, ``c.robot_mask (T, H, W) bool`` (MuJoCo segmentation of the robot
 geoms), ``c.object_seg (T, H, W) uint8`` (``k + 1`` where object k is seen, 0 elsewhere), ``c.K (3, 3)``,
 ``c.T_world_cam (T, 4, 4)`` and ``c.T_cam_base (T, 4, 4)`` (OpenCV), ``c.static_rgb (S, H, W, 3)`` and
@@ -14,8 +15,8 @@ scene in any later state (``h2r.sim.context``).
 
 Grasp weld (stated, and recorded in ``grasp_weld``): the world holds one inactive MuJoCo weld (``mjEQ_WELD``)
 per object between the robot's ee body and the object. In a grasp task, while the hand is commanded closed
-(``grip >= 0.5``), object k's weld switches on once the thumb and at least one other finger touch it; it keeps
-the relative pose of that moment and switches off when the command opens the hand. Fingers alone cannot hold
+(``grip >= 0.5``), the task object's weld switches on once the thumb and at least one other finger touch it; it
+keeps the relative pose of that moment and switches off when the command opens the hand. Fingers alone cannot hold
 an object through the position-controlled, force-limited hand models, so the weld stands in for friction.
 """
 
@@ -90,7 +91,7 @@ class GraspWelds:
         for obj in layout.objects:
             spec.add_equality(name=WELD_PREFIX + obj.name, type=mujoco.mjtEq.mjEQ_WELD,
                               objtype=mujoco.mjtObj.mjOBJ_BODY, name1=ee_body, name2=SCENE_PREFIX + obj.name,
-                              active=False)
+                              active=False, solref=[2 * spec.option.timestep, 1.0])  # as stiff as the step allows
 
     def enclosed(self, model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
         """(N,) bool: the thumb (finger 0) and at least one other finger touch object k."""
@@ -102,13 +103,14 @@ class GraspWelds:
             out[k] = 0 in fingers and len(fingers) >= 2
         return out
 
-    def update(self, model: mujoco.MjModel, data: mujoco.MjData, hold: bool) -> np.ndarray:
-        """Switch the welds for the coming step (``hold``: a grasp commanded closed); returns (N,) active."""
+    def update(self, model: mujoco.MjModel, data: mujoco.MjData, hold: np.ndarray) -> np.ndarray:
+        """Switch the welds for the coming step (``hold (N,)``: object k is the object of a grasp commanded
+        closed); returns (N,) active."""
+        data.eq_active[self.eq_ids[~hold]] = 0
         active = data.eq_active[self.eq_ids].astype(bool)
-        if not hold:
-            data.eq_active[self.eq_ids] = 0
-            return np.zeros_like(active)
-        for k in np.nonzero(self.enclosed(model, data) & ~active)[0]:
+        if not hold.any():
+            return active
+        for k in np.nonzero(self.enclosed(model, data) & hold & ~active)[0]:
             self._set_relpose(model, data, self.eq_ids[k], self.object_bodies[k])
             data.eq_active[self.eq_ids[k]] = 1
         return data.eq_active[self.eq_ids].astype(bool)
@@ -171,7 +173,8 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
                      hold: np.ndarray | None = None) -> dict[str, Any]:
     """Run ``actions`` (T, nq) in the scene and record states, contacts, object poses and camera videos.
 
-    ``hold (T,)`` bool marks the frames of a grasp commanded closed, where the grasp weld may hold (None: never).
+    ``hold (T, N)`` bool marks the frames in which a grasp is commanded closed on object k, where its grasp weld
+    may hold (None: never).
     """
     n_sub, timestep_s = substeps(cfg.fps)
     spec = build_world(layout, robot.mujoco_spec(), cfg.height, cfg.width, timestep_s)
@@ -188,7 +191,8 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
     cams = SceneCameras(model, [SCENE_PREFIX + c.name for c in layout.cameras], cfg.height, cfg.width)
     camera_poses = [c.poses(cfg.n_frames) for c in layout.cameras]  # each (T, 4, 4) T_world_cam
     T, names = len(actions), [c.name for c in layout.cameras]
-    hold = np.zeros(T, dtype=bool) if hold is None or not cfg.grasp_weld else np.asarray(hold, dtype=bool)
+    N = len(layout.objects)
+    hold = np.zeros((T, N), dtype=bool) if hold is None or not cfg.grasp_weld else np.asarray(hold, dtype=bool)
     rec: dict[str, list] = {k: [] for k in ("q", "qvel", "contact", "T_world_object", "grasp_weld")}
     rec.update({f"{n}.{k}": [] for n in names for k in ("rgb", "robot_mask", "object_seg")})
     touched = _robot_contact(data, is_robot)
@@ -202,7 +206,7 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
             geom_ids = _segment(cams, model)
             rec[f"{n}.robot_mask"].append(is_robot[geom_ids])
             rec[f"{n}.object_seg"].append(object_label[geom_ids])
-        rec["grasp_weld"].append(welds.update(model, data, bool(hold[t])))
+        rec["grasp_weld"].append(welds.update(model, data, hold[t]))
         if t + 1 < T:
             robot_io.set_targets(model, data, actions[t])
             touched = False
@@ -211,7 +215,7 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
                 touched = touched or _robot_contact(data, is_robot)
     cams.close()
     out: dict[str, Any] = {k: np.asarray(v) for k, v in rec.items()}
-    out["grasp_weld"] = out["grasp_weld"].reshape(T, len(layout.objects))
+    out["grasp_weld"] = out["grasp_weld"].reshape(T, N)
     out["sim_timestep_s"] = timestep_s
     for path, poses in zip(layout.cameras, camera_poses):
         out[f"{path.name}.K"] = intrinsics(path.fovy, cfg.height, cfg.width)
@@ -229,9 +233,11 @@ def generate_episode(robot: Any, seed: int, index: int, cfg: EpisodeConfig | Non
     layout = sample_layout(rng, cfg.scene)
     task = script_task(draw_task(rng, cfg.tasks), layout, rng)
     actions, grip = TaskScripter(robot).actions(task, cfg.fps, cfg.n_frames, speed=float(rng.uniform(*cfg.speed)))
-    arrays = simulate_episode(robot, layout, actions, cfg, hold=task.grasp & (grip >= GRIP_CLOSED))
+    target = np.array([o is task.obj for o in layout.objects])
+    arrays = simulate_episode(robot, layout, actions, cfg, hold=task.grasp & (grip >= GRIP_CLOSED)[:, None] & target)
     arrays.update(actions=actions, grip=grip, robot=robot.name, joint_names=np.array(robot.joint_names),
                   fps=cfg.fps, task=task.name, task_text=task.text, text=layout.description(),
                   cameras=np.array([c.name for c in layout.cameras]), T_world_base=np.eye(4),
-                  object_names=np.array([o.name for o in layout.objects]), seed=seed, index=index)
+                  object_names=np.array([o.name for o in layout.objects]),
+                  task_object=int(np.argmax(target)) if target.any() else -1, seed=seed, index=index)
     return arrays

@@ -28,8 +28,9 @@ PALM_CLEARANCE_M = 0.022  # object top below the knuckle plane: the palm's half 
 KNUCKLE_REACH = 0.5  # the object's centre this many half-extents short of the knuckles: the fingers close on its top
 MISS_GAP_M = {"pinch": 0.035, "palm": 0.065}  # a failed grasp's hand passes this far beside the object
 PLACE_DISTANCE_M = (0.08, 0.14)  # how far a pick-and-place carries its object
-LIFT_M = 0.14  # lift height of a carried object above its grasp pose
+LIFT_M = (0.07, 0.12)  # lift height of a carried object above its grasp pose (kept in the cameras' view)
 IK_RETRIES = 3
+APPROACH_M = np.array([0.0, 0.0, 0.12])  # a grasp starts this far above the object: the hand turns there, clear of it
 GRIP_CLOSED = 0.5  # a commanded grip at or above this is "closed" (the grasp weld may hold)
 
 
@@ -129,10 +130,10 @@ def script_task(name: str, layout: SceneLayout, rng: np.random.Generator) -> Scr
     grasp = c.copy()
     miss = (1 if rng.random() < 0.5 else -1) if name == "failed_grasp" else 0
     place = np.r_[_place_xy(rng, layout, obj), c[2] + 0.005]
-    lift = np.array([0.0, 0.0, LIFT_M])
+    lift = np.array([0.0, 0.0, rng.uniform(*LIFT_M)])
     text = f"pick up the {obj.colour} {obj.shape} and place it elsewhere"
     return ScriptedTask(name, text if name == "pick_place" else f"try to grasp the {obj.colour} {obj.shape}",
-                        _grip_yaw(obj), (_wp(grasp + up, 0.0, 1.4), _wp(grasp, 0.0, 0.8), _wp(grasp, 1.0, 0.6),
+                        _grip_yaw(obj), (_wp(grasp + APPROACH_M, 0.0, 1.4), _wp(grasp, 0.0, 0.8), _wp(grasp, 1.0, 0.6),
                               _wp(grasp + lift, 1.0, 0.9), _wp(place + lift, 1.0, 1.0),
                               _wp(place, 1.0, 0.7), _wp(place, 0.0, 0.5), _wp(place + up, 0.0, 0.6)),
                         obj, grasp=True, miss=miss)
@@ -235,24 +236,45 @@ class TaskScripter:
         return (top_down_pose(np.asarray(wp.pos_m) + miss * side, yaw, self.grasp.forward_ee, self.grasp.down_ee),
                 self.grasp.T_ee_object(task.obj, yaw))
 
+    def _solve(self, T_base_target: np.ndarray, q_seed: np.ndarray,
+               T_ee_target: np.ndarray | None) -> tuple[np.ndarray, float]:
+        """IK from ``q_seed``, continued while it converges slowly (a large turn, fingers down -> palm down takes
+        more iterations), then from the home pose and from mid-range joints if it is stuck; the best result."""
+        best = (q_seed, np.inf)
+        mid = 0.5 * (np.asarray(self.robot.q_lower) + np.asarray(self.robot.q_upper))
+        hand = q_seed[self.arm_dof:]
+        for seed in (q_seed, self._with_hand(self.home, hand), self._with_hand(mid, hand)):
+            q, err = self.ik.solve(T_base_target, seed, T_ee_target)
+            for _ in range(IK_RETRIES):
+                if err < 1e-4:
+                    break
+                q, err = self.ik.solve(T_base_target, q, T_ee_target)
+            best = min(best, (q, err), key=lambda r: r[1])
+            if best[1] < 1e-3:
+                break
+        return best
+
     def actions(self, task: ScriptedTask, fps: float, n_frames: int,
                 speed: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """``(targets (n_frames, nq), grip (n_frames,))`` at ``fps``: min-jerk joint-space segments, then a hold
         at the end; ``grip`` is the commanded closure (0 open, 1 closed) the hand targets follow."""
         q_prev, yaw = self.home.copy(), self.grasp.yaw(task)
-        keys, grips, times = [q_prev], [0.0], [0.0]
-        for wp in task.waypoints:
-            T_base_target, T_ee_target = self._target_pose(task, wp, yaw)
-            q, err = self.ik.solve(T_base_target, q_prev, T_ee_target)
-            for _ in range(IK_RETRIES):  # a large turn (fingers down -> palm down) takes more iterations
-                if err < 1e-4:
-                    break
-                q, err = self.ik.solve(T_base_target, q, T_ee_target)
-            q = self._with_hand(q, self.hand_open + wp.grip * (self.hand_closed - self.hand_open))
-            keys.append(q)
+        keys, errs, grips, times = [q_prev], [0.0], [0.0], [0.0]
+        targets = [self._target_pose(task, wp, yaw) for wp in task.waypoints]
+        for wp, (T_base_target, T_ee_target) in zip(task.waypoints, targets):
+            q, err = self._solve(T_base_target, q_prev, T_ee_target)
+            q_prev = self._with_hand(q, self.hand_open + wp.grip * (self.hand_closed - self.hand_open))
+            keys.append(q_prev)
+            errs.append(err)
             grips.append(wp.grip)
             times.append(times[-1] + wp.duration_s / speed)
-            q_prev = q
+        for k in range(len(keys) - 2, 0, -1):  # a waypoint IK missed: seeded from the next one's solution
+            if errs[k] > 1e-3:
+                T_base_target, T_ee_target = targets[k - 1]
+                hand = keys[k][self.arm_dof:]
+                q, err = self._solve(T_base_target, self._with_hand(keys[k + 1], hand), T_ee_target)
+                if err < errs[k]:
+                    keys[k], errs[k] = self._with_hand(q, hand), err
         t = np.arange(n_frames) / fps
         out, grip = np.repeat(keys[-1][None], n_frames, axis=0), np.full(n_frames, grips[-1])
         for k in range(len(keys) - 1):

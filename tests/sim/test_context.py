@@ -24,8 +24,8 @@ def robot():
 
 @pytest.fixture(scope="module")
 def episode(robot) -> dict:
-    """A push episode (seed 0, index 2) whose object moves by frame 32."""
-    ep = generate_episode(robot, 0, 2, EpisodeConfig(n_frames=48, height=H, width=W, tasks=("push",)))
+    """A push episode (seed 0, index 17) whose object moves by frame 32."""
+    ep = generate_episode(robot, 0, 17, EpisodeConfig(n_frames=48, height=H, width=W, tasks=("push",)))
     P = ep["T_world_object"][:, :, :3, 3]  # (T, N, 3)
     assert np.linalg.norm(P[40] - P[0], axis=-1).max() > 0.01, "the fixture episode must move an object"
     return ep
