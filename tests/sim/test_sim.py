@@ -32,6 +32,16 @@ def test_same_seed_same_arrays(robot) -> None:
     assert not np.array_equal(a["fixed.rgb"], other["fixed.rgb"])
 
 
+@pytest.mark.slow  # two 96-frame episodes
+def test_a_welded_grasp_is_bit_identical_for_one_seed() -> None:
+    robot = load_robot("panda_inspire")
+    cfg = EpisodeConfig(height=16, width=16, tasks=("pick_place",))
+    a, b = generate_episode(robot, 0, 2, cfg), generate_episode(robot, 0, 2, cfg)
+    assert a["grasp_weld"].any(), "the episode should hold a welded grasp"
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
 def test_episode_contract_and_depth_convention(robot) -> None:
     cfg = EpisodeConfig(n_frames=6, height=48, width=64)
     ep = generate_episode(robot, 0, 2, cfg)
