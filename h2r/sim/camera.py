@@ -93,14 +93,18 @@ class SceneCameras:
         self._place(data, index, T_world_cam)
         return self.renderer.render().copy()
 
-    def segmentation(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray,
-                     geom_ids: np.ndarray) -> np.ndarray:
-        """Mask (H, W) of the pixels showing one of ``geom_ids``."""
+    def geom_labels(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray) -> np.ndarray:
+        """(H, W) int32: the geom each pixel shows, -1 where none (one render gives every mask)."""
         self.renderer.enable_segmentation_rendering()
         self._place(data, index, T_world_cam)
         seg = self.renderer.render()
         self.renderer.disable_segmentation_rendering()
-        return (seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM) & np.isin(seg[..., 0], geom_ids)
+        return np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1).astype(np.int32)
+
+    def segmentation(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray,
+                     geom_ids: np.ndarray) -> np.ndarray:
+        """Mask (H, W) of the pixels showing one of ``geom_ids``."""
+        return np.isin(self.geom_labels(data, index, T_world_cam), geom_ids)
 
     def depth_m(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray) -> np.ndarray:
         """Depth (H, W) float32 metres along the optical axis, 0 where nothing is hit."""

@@ -24,7 +24,7 @@ from h2r.robots import Robot, load_robot
 from h2r.sim.binding import RobotBinding, substeps
 from h2r.sim.episode import SETTLE_S
 from h2r.sim.ground_truth import base_in_world, object_qpos_adr, scene_with_robot, set_objects
-from h2r.sim.scene import ROBOT_PREFIX, SCENE_PREFIX, _exclude_base_from_table
+from h2r.sim.scene import ROBOT_PREFIX, SCENE_PREFIX, exclude_base_from_table
 
 SUCCESS_RADIUS_M = 0.03
 
@@ -51,7 +51,7 @@ def replay_grasp(clip: HandClip, truth: SceneTruth, trajectory: Trajectory, robo
                        "retarget this clip")
     n_sub, timestep_s = substeps(trajectory.fps)
     spec = scene_with_robot(truth.scene_xml, robot, base_in_world(clip, trajectory))
-    _exclude_base_from_table(spec)
+    exclude_base_from_table(spec)
     spec.option.timestep = timestep_s
     model = spec.compile()
     data = mujoco.MjData(model)

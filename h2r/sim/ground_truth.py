@@ -26,17 +26,6 @@ from h2r.sim.scene import ROBOT_PREFIX, SCENE_PREFIX, attach_robot, robot_geom_i
 PRINCIPAL_TOLERANCE_PX = 0.01  # a MuJoCo camera's principal point is the image centre
 
 
-class _LabelCameras(SceneCameras):
-    """`SceneCameras` that also give each pixel's geom id, so that one pass yields every mask."""
-
-    def geom_labels(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray) -> np.ndarray:
-        """(H, W) int32: the geom each pixel shows, -1 where none."""
-        self.renderer.enable_segmentation_rendering()
-        self._place(data, index, T_world_cam)
-        seg = self.renderer.render()
-        self.renderer.disable_segmentation_rendering()
-        return np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1).astype(np.int32)
-
 
 @dataclass(frozen=True, eq=False)
 class GroundTruth:
@@ -122,7 +111,7 @@ def render_ground_truth(clip: HandClip, truth: SceneTruth, trajectory: Trajector
     geom_object[:-1] = [int(np.flatnonzero(object_bodies == b)[0]) if b in object_bodies else -1
                         for b in model.geom_bodyid]
     tip_sites = [model.site(ROBOT_PREFIX + f).id for f in robot.fingertip_frames]
-    cams = _LabelCameras(model, [camera], H, W)
+    cams = SceneCameras(model, [camera], H, W)
     rgb, robot_mask, object_masks, tips = [], [], [], []
     try:
         for t in range(clip.num_frames):

@@ -533,17 +533,6 @@ def clip_text(plan: ClipPlan) -> str:
     return f"a {plan.hand.side} hand {what[plan.task]} on a {plan.layout.table} table"
 
 
-class _LabelCameras(SceneCameras):
-    """`SceneCameras` that also give each pixel's geom id, so that one render yields every mask."""
-
-    def geom_labels(self, data: mujoco.MjData, index: int, T_world_cam: np.ndarray) -> np.ndarray:
-        """(H, W) int: the geom each pixel shows, -1 where none."""
-        self.renderer.enable_segmentation_rendering()
-        self._place(data, index, T_world_cam)
-        seg = self.renderer.render()
-        self.renderer.disable_segmentation_rendering()
-        return np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], -1)
-
 
 def render_clip(plan: ClipPlan, cfg: HumanSimConfig) -> tuple[HandClip, SceneTruth]:
     """Render a planned clip: RGB, depth, hand mask, keypoints and the object segmentation."""
@@ -555,7 +544,7 @@ def render_clip(plan: ClipPlan, cfg: HumanSimConfig) -> tuple[HandClip, SceneTru
     label_of_geom = np.zeros(model.ngeom + 1, dtype=np.uint8)  # geom id -> k + 1 for object k; index -1: none
     for k, obj in enumerate(layout.objects):
         label_of_geom[model.geom(SCENE_PREFIX + obj.name).id] = k + 1
-    cams = _LabelCameras(model, [SCENE_PREFIX + layout.cameras[0].name], H, W)
+    cams = SceneCameras(model, [SCENE_PREFIX + layout.cameras[0].name], H, W)
     rgb, depth, mask, seg, keypoints = [], [], [], [], []
     try:
         for t, T_world_cam in enumerate(plan.T_world_cam):

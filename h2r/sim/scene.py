@@ -304,7 +304,7 @@ def build_world(layout: SceneLayout, robot_spec: mujoco.MjSpec | None, height: i
         world.add_camera(name=f"{SCENE_PREFIX}{cam.name}", fovy=math.degrees(cam.fovy))
     if robot_spec is not None:
         attach_robot(spec, robot_spec, T_world_base)
-        _exclude_base_from_table(spec)
+        exclude_base_from_table(spec)
     return spec
 
 
@@ -322,7 +322,7 @@ def attach_robot(spec: mujoco.MjSpec, robot_spec: mujoco.MjSpec, T_world_base: n
     spec.attach(robot_spec, prefix=ROBOT_PREFIX, frame=frame)
 
 
-def _exclude_base_from_table(spec: mujoco.MjSpec) -> None:
+def exclude_base_from_table(spec: mujoco.MjSpec) -> None:
     """No table contacts for the robot's root body and its children (the base stands on the table)."""
     for root in spec.worldbody.bodies:
         if root.name.startswith(ROBOT_PREFIX):

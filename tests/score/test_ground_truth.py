@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import simulated_clip
 
-from h2r.pipeline import ConvertConfig, render_stage, retarget_stage
+from h2r.pipeline import COMPOSITE_DEPTH_TOLERANCE_M, ConvertConfig, render_stage, retarget_stage
 from h2r.robot_streams import camera_poses_of_base
 from h2r.robots import load_robot
 from h2r.score import object_pixels, video_scores
@@ -39,7 +39,9 @@ def test_fingertip_sites_project_within_a_pixel_of_the_convert_renderers_fingert
 
 def test_robot_mask_matches_the_convert_renderers_segmentation(converted):
     *_, bundle, gt = converted
-    convert_mask = bundle.robot_seg >= 0
+    scene = bundle.scene_depth  # the ground truth's robot mask is what the scene leaves visible
+    in_front = (scene <= 0) | (bundle.robot_depth <= scene + COMPOSITE_DEPTH_TOLERANCE_M)
+    convert_mask = (bundle.robot_seg >= 0) & in_front
     assert gt.robot_mask.sum() > 200
     iou = (convert_mask & gt.robot_mask).sum() / (convert_mask | gt.robot_mask).sum()
     assert iou > 0.95
