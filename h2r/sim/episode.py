@@ -135,22 +135,13 @@ def _robot_contact(data: mujoco.MjData, is_robot_geom: np.ndarray) -> bool:
 
 
 def _labels(model: mujoco.MjModel, robot_geoms: np.ndarray, object_bodies: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Per geom id (plus one last entry for "no geom"): robot flag and object label ``k + 1`` (0 none)."""
+    """Per geom id (plus one last entry, index -1, for "no geom"): robot flag and object label ``k + 1`` (0 none)."""
     is_robot = np.zeros(model.ngeom + 1, dtype=bool)
     is_robot[robot_geoms] = True
     label = np.zeros(model.ngeom + 1, dtype=np.uint8)
     for k, body in enumerate(object_bodies):
         label[:-1][model.geom_bodyid == body] = k + 1
     return is_robot, label
-
-
-def _segment(cams: SceneCameras, model: mujoco.MjModel) -> np.ndarray:
-    """Geom id per pixel (H, W), ``model.ngeom`` where no geom is seen, of the view the last ``cams.rgb`` call
-    set up (one segmentation pass gives the robot mask and the object labels)."""
-    cams.renderer.enable_segmentation_rendering()
-    seg = cams.renderer.render()
-    cams.renderer.disable_segmentation_rendering()
-    return np.where(seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM, seg[..., 0], model.ngeom)
 
 
 def _static_context(layout: SceneLayout, cfg: EpisodeConfig, timestep_s: float) -> dict[str, Any]:
@@ -203,7 +194,7 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
         rec["T_world_object"].append(_object_poses(model, data, welds.object_bodies))
         for i, n in enumerate(names):
             rec[f"{n}.rgb"].append(cams.rgb(data, i, camera_poses[i][t]))
-            geom_ids = _segment(cams, model)
+            geom_ids = cams.geom_labels(data, i, camera_poses[i][t])  # -1 (no geom) picks the tables' last entry
             rec[f"{n}.robot_mask"].append(is_robot[geom_ids])
             rec[f"{n}.object_seg"].append(object_label[geom_ids])
         rec["grasp_weld"].append(welds.update(model, data, hold[t]))
