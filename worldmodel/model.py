@@ -96,7 +96,25 @@ class Block(nn.Module):
         return x + mods[8] * self.mlp(modulate(self.norm(x), mods[6], mods[7]))
 
 
-class VideoDiT(nn.Module):
+class PixelSpaceModel(nn.Module):
+    """The interface of the pixel-space backbones, shared with the Wan adapter (which encodes to latents)."""
+
+    def encode(self, video: torch.Tensor, streams: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Pixel space: the target is the video itself, the condition is the streams (static first)."""
+        return video, streams
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        return z
+
+    def drop_conditions(self, cond: torch.Tensor, state: torch.Tensor, keep: torch.Tensor
+                        ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Zero the rendered streams and the state of samples whose ``keep`` (B,) is False."""
+        keep_f = keep.to(cond.dtype)
+        cond = torch.cat([cond[:, :3], cond[:, 3:] * keep_f.view(-1, 1, 1, 1, 1)], dim=1)
+        return cond, state * keep_f.view(-1, 1, 1).to(state.dtype)
+
+
+class VideoDiT(PixelSpaceModel):
     """Predicts the flow velocity of a noisy video given its conditioning streams and noise level."""
 
     def __init__(self, config: TinyModelConfig):
@@ -130,21 +148,6 @@ class VideoDiT(nn.Module):
         for module in [*(b.ada[-1] for b in self.blocks), self.final_ada[-1], self.final, self.pixel_mlp[-1]]:
             nn.init.zeros_(module.weight)
             nn.init.zeros_(module.bias)
-
-    # -- the interface shared with the Wan adapter ------------------------------------------------
-    def encode(self, video: torch.Tensor, streams: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Pixel space: the target is the video itself, the condition is the streams (static first)."""
-        return video, streams
-
-    def decode(self, z: torch.Tensor) -> torch.Tensor:
-        return z
-
-    def drop_conditions(self, cond: torch.Tensor, state: torch.Tensor, keep: torch.Tensor
-                        ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Zero the rendered streams and the state of samples whose ``keep`` (B,) is False."""
-        keep_f = keep.to(cond.dtype)
-        cond = torch.cat([cond[:, :3], cond[:, 3:] * keep_f.view(-1, 1, 1, 1, 1)], dim=1)
-        return cond, state * keep_f.view(-1, 1, 1).to(state.dtype)
 
     # -- network -----------------------------------------------------------------------------------
     def forward(self, z: torch.Tensor, sigma: torch.Tensor, cond: torch.Tensor,

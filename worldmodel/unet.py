@@ -22,7 +22,7 @@ from torch import nn
 
 from worldmodel.config import UNetModelConfig
 from worldmodel.layouts import Layout, get_layout
-from worldmodel.model import MIN_SIGMA, timestep_embedding
+from worldmodel.model import MIN_SIGMA, PixelSpaceModel, timestep_embedding
 
 EMBED_DIM = 128
 ROBOT_LOGIT = 4.0  # initial robot opacity: sigmoid(+4) on rendered robot pixels, sigmoid(-4) elsewhere
@@ -63,7 +63,7 @@ class ResBlock(nn.Module):
         return x + out.reshape(bt, c, height, width)
 
 
-class VideoUNet(nn.Module):
+class VideoUNet(PixelSpaceModel):
     """Predicts the flow velocity of a noisy video from its conditioning streams and noise level."""
 
     def __init__(self, config: UNetModelConfig):
@@ -94,21 +94,6 @@ class VideoUNet(nn.Module):
         nn.init.zeros_(self.head.weight)
         with torch.no_grad():  # start as "the static frame, with the robot where it is rendered"
             self.head.bias.copy_(torch.tensor([0.0, 0.0, -ROBOT_LOGIT, -4.0, 0.0, 0.0, 0.0]))
-
-    # -- the interface shared with the other backbones ----------------------------------------------
-    def encode(self, video: torch.Tensor, streams: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Pixel space: the target is the video itself, the condition is the streams (static first)."""
-        return video, streams
-
-    def decode(self, z: torch.Tensor) -> torch.Tensor:
-        return z
-
-    def drop_conditions(self, cond: torch.Tensor, state: torch.Tensor, keep: torch.Tensor
-                        ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Zero the rendered streams and the state of samples whose ``keep`` (B,) is False."""
-        keep_f = keep.to(cond.dtype)
-        cond = torch.cat([cond[:, :3], cond[:, 3:] * keep_f.view(-1, 1, 1, 1, 1)], dim=1)
-        return cond, state * keep_f.view(-1, 1, 1).to(state.dtype)
 
     # -- network -------------------------------------------------------------------------------------
     def forward(self, z: torch.Tensor, sigma: torch.Tensor, cond: torch.Tensor,
