@@ -14,7 +14,7 @@ import numpy as np
 
 from h2r.errors import H2RError
 from h2r.sim.camera import SceneCameras
-from h2r.sim.scene import SCENE_PREFIX
+from h2r.sim.scene import SCENE_PREFIX, set_object_poses
 
 
 class StaticScene:
@@ -35,10 +35,8 @@ class StaticScene:
     def set_objects(self, T_world_object: np.ndarray | None) -> None:
         """Put the objects at ``T_world_object (N, 4, 4)`` (None: their start poses in ``scene_xml``)."""
         self.data.qpos[:] = self.model.qpos0
-        for adr, T in zip(self.qpos_adr, [] if T_world_object is None else T_world_object):
-            quat = np.empty(4)
-            mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T[:3, :3]).reshape(-1))
-            self.data.qpos[adr:adr + 3], self.data.qpos[adr + 3:adr + 7] = T[:3, 3], quat
+        if T_world_object is not None:
+            set_object_poses(self.data, self.qpos_adr, T_world_object)
         mujoco.mj_forward(self.model, self.data)
 
     def render(self, camera: str, T_world_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

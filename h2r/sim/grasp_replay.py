@@ -23,8 +23,8 @@ from h2r.formats.trajectory import Trajectory
 from h2r.robots import Robot, load_robot
 from h2r.sim.binding import RobotBinding, substeps
 from h2r.sim.episode import SETTLE_S
-from h2r.sim.ground_truth import base_in_world, object_qpos_adr, scene_with_robot, set_objects
-from h2r.sim.scene import ROBOT_PREFIX, SCENE_PREFIX, exclude_base_from_table
+from h2r.sim.ground_truth import base_in_world, object_qpos_adr, scene_with_robot
+from h2r.sim.scene import ROBOT_PREFIX, SCENE_PREFIX, exclude_base_from_table, set_object_poses
 
 SUCCESS_RADIUS_M = 0.03
 
@@ -56,7 +56,7 @@ def replay_grasp(clip: HandClip, truth: SceneTruth, trajectory: Trajectory, robo
     model = spec.compile()
     data = mujoco.MjData(model)
     robot_io = RobotBinding(model, robot, ROBOT_PREFIX)
-    set_objects(data, object_qpos_adr(model, truth.object_names), truth.T_world_object[0])
+    set_object_poses(data, object_qpos_adr(model, truth.object_names), truth.T_world_object[0])
     robot_io.set_state(data, trajectory.q[0])
     settle = round(SETTLE_S / timestep_s)
     for _ in range(settle):

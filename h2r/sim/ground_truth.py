@@ -21,7 +21,7 @@ from h2r.formats.trajectory import Trajectory
 from h2r.robots import Robot, load_robot
 from h2r.sim.binding import RobotBinding
 from h2r.sim.camera import SceneCameras
-from h2r.sim.scene import ROBOT_PREFIX, SCENE_PREFIX, attach_robot, robot_geom_ids
+from h2r.sim.scene import ROBOT_PREFIX, SCENE_PREFIX, attach_robot, robot_geom_ids, set_object_poses
 
 PRINCIPAL_TOLERANCE_PX = 0.01  # a MuJoCo camera's principal point is the image centre
 
@@ -60,14 +60,6 @@ def object_qpos_adr(model: mujoco.MjModel, object_names: tuple[str, ...]) -> lis
     except KeyError as exc:
         raise H2RError(f"the clip's scene_xml lacks the free joint of an object ({exc}); its object_names must "
                        "name the scene's free bodies") from None
-
-
-def set_objects(data: mujoco.MjData, qpos_adr: list[int], T_world_object: np.ndarray) -> None:
-    """Put the objects' free joints at ``T_world_object (N, 4, 4)``."""
-    for adr, T in zip(qpos_adr, T_world_object):
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T[:3, :3]).reshape(-1))
-        data.qpos[adr:adr + 3], data.qpos[adr + 3:adr + 7] = T[:3, 3], quat
 
 
 def _camera_fovy_deg(K: np.ndarray, height: int, width: int) -> float:
@@ -116,7 +108,7 @@ def render_ground_truth(clip: HandClip, truth: SceneTruth, trajectory: Trajector
     try:
         for t in range(clip.num_frames):
             data.qpos[:] = model.qpos0
-            set_objects(data, qpos_adr, truth.T_world_object[t])
+            set_object_poses(data, qpos_adr, truth.T_world_object[t])
             robot_io.set_state(data, trajectory.q[t])
             mujoco.mj_forward(model, data)
             T_world_cam = clip.T_world_cam[t]

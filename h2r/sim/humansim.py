@@ -39,6 +39,7 @@ from h2r.sim.scene import (
     SceneObject,
     build_world,
     sample_layout,
+    set_object_poses,
 )
 
 TASKS = ("grasp_lift", "pick_place", "push", "reach")  # reach: no contact, no object moves
@@ -507,10 +508,7 @@ def _set_state(model: mujoco.MjModel, data: mujoco.MjData, rig: HandRig, plan: C
                object_adr: list[int], forward: bool = True) -> None:
     """Objects and hand at frame ``t``; then ``mj_forward`` (for rendering) or only the kinematics."""
     data.qpos[:] = model.qpos0
-    for adr, T in zip(object_adr, plan.T_world_object[t]):
-        quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T[:3, :3]).reshape(-1))
-        data.qpos[adr:adr + 3], data.qpos[adr + 3:adr + 7] = T[:3, 3], quat
+    set_object_poses(data, object_adr, plan.T_world_object[t])
     rig.set_pose(data, plan.T_world_hand[t], finger_flex(plan.curl[t]))
     (mujoco.mj_forward if forward else mujoco.mj_kinematics)(model, data)
 

@@ -322,6 +322,14 @@ def attach_robot(spec: mujoco.MjSpec, robot_spec: mujoco.MjSpec, T_world_base: n
     spec.attach(robot_spec, prefix=ROBOT_PREFIX, frame=frame)
 
 
+def set_object_poses(data: mujoco.MjData, qpos_adr: list[int], T_world_object: np.ndarray) -> None:
+    """Put the objects' free joints (qpos addresses ``qpos_adr``) at ``T_world_object (N, 4, 4)``."""
+    for adr, T in zip(qpos_adr, T_world_object):
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T[:3, :3]).reshape(-1))
+        data.qpos[adr:adr + 3], data.qpos[adr + 3:adr + 7] = T[:3, 3], quat
+
+
 def exclude_base_from_table(spec: mujoco.MjSpec) -> None:
     """No table contacts for the robot's root body and its children (the base stands on the table)."""
     for root in spec.worldbody.bodies:
