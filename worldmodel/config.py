@@ -58,13 +58,14 @@ class UNetModelConfig:
     blocks_per_level: int = 1
     temporal: bool = True     # a temporal convolution in every residual block
     max_flow_px: float = 24.0  # bound of the predicted flow that warps the static frame [px]
+    sample_steps: int = 4     # Euler steps `h2r convert` samples with by default
     state_dim: int = 0        # per-frame state size for layouts that use state (set from the data)
     shift: float = 1.0        # noise-level shift at the reference resolution
     shift_ref_hw: tuple[int, int] = (64, 112)
 
     def __post_init__(self) -> None:
         get_layout(self.layout)
-        _at_least(self, 1, "frames", "height", "width", "blocks_per_level")
+        _at_least(self, 1, "frames", "height", "width", "blocks_per_level", "sample_steps")
         _at_least(self, 0, "state_dim")
         if not self.channels or min(self.channels) < 4:
             raise WorldModelError(f"channels must be widths of at least 4, got {self.channels}")
@@ -120,6 +121,8 @@ class TrainConfig:
     ema_decay: float = 0.999
     cond_dropout: float = 0.1  # probability of dropping the rendered streams and state (for guidance)
     moving_weight: float = 1.0  # loss weight of moving-object pixels of the target (metrics.clip_moving_mask); 1: plain MSE
+    crop_hw: tuple[int, int] = (0, 0)  # train on (H, W) crops of each clip [px] (fully convolutional models); 0: whole frame
+    crop_focus: float = 0.75   # share of crops centred on a robot or moving-object pixel (the rest uniform)
     logit_mean: float = 0.0   # training noise levels: sigmoid(N(logit_mean, logit_std)), then shifted
     logit_std: float = 1.0
     log_every: int = 10
@@ -139,7 +142,9 @@ class TrainConfig:
         _at_least(self, 0, "warmup_steps", "grad_clip", "weight_decay")
         if not self.lr > 0:
             raise WorldModelError(f"lr must be > 0, got {self.lr}")
-        for name in ("ema_decay", "cond_dropout", "min_lr_ratio"):
+        if min(self.crop_hw) < 0 or (0 in self.crop_hw and max(self.crop_hw) > 0):
+            raise WorldModelError(f"crop_hw must be two sizes > 0, or (0, 0) for whole frames, got {self.crop_hw}")
+        for name in ("ema_decay", "cond_dropout", "min_lr_ratio", "crop_focus"):
             if not 0 <= getattr(self, name) <= 1:
                 raise WorldModelError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if not self.moving_weight > 0:

@@ -13,7 +13,7 @@ from torch.utils.data import Dataset
 
 from worldmodel.errors import WorldModelError
 from worldmodel.layouts import RENDERED_STREAMS, STATIC_STREAM, Layout, check_streams
-from worldmodel.metrics import clip_moving_mask
+from worldmodel.metrics import clip_moving_mask, robot_mask
 
 SPLITS = ("train", "heldout")
 IMAGE_KEYS = ("video", STATIC_STREAM, *RENDERED_STREAMS)
@@ -86,10 +86,12 @@ class ClipDataset(Dataset):
 
     An item is ``{"video": (3,T,H,W), "streams": (3S,T,H,W), "state": (T,D)}``: images in [-1, 1],
     streams in ``layout.required`` order (static RGB first); with ``moving``, also ``"moving"``: the
-    (T,H,W) bool moving-object pixels of ``metrics.clip_moving_mask`` (clips must have ``robot_rgb``).
+    (T,H,W) bool moving-object pixels of ``metrics.clip_moving_mask`` (clips must have ``robot_rgb``);
+    with ``focus``, also ``"focus"``: those pixels united with the rendered robot's, (T,H,W) bool.
     """
 
-    def __init__(self, root: str | os.PathLike, split: str, layout: Layout, moving: bool = False):
+    def __init__(self, root: str | os.PathLike, split: str, layout: Layout, moving: bool = False,
+                 focus: bool = False):
         if split not in SPLITS:
             raise WorldModelError(f"split {split!r} is not one of {', '.join(SPLITS)}")
         root = Path(root)
@@ -101,10 +103,11 @@ class ClipDataset(Dataset):
             raise WorldModelError(f"{root}: no {split!r} clips (*.npz written by worldmodel.data.save_clip)")
         first = load_clip(self.paths[0])
         check_streams(layout, {k for k in IMAGE_KEYS if k in first}, f"clip {self.paths[0].name}")
-        if moving and "robot_rgb" not in first:
+        if (moving or focus) and "robot_rgb" not in first:
             raise WorldModelError(f"clip {self.paths[0].name} has no robot_rgb, which the moving-object loss weight "
-                                  "needs; prepare clips with a robot render or train with moving_weight 1")
-        self.moving = moving
+                                  "and robot-centred crops need; prepare clips with a robot render, or train with "
+                                  "moving_weight 1 and crop_hw [0, 0]")
+        self.moving, self.focus = moving, focus
         self.shape = tuple(first["video"].shape)  # (T, H, W, 3)
         self.state_dim = int(first["state"].shape[1])
 
@@ -119,8 +122,12 @@ class ClipDataset(Dataset):
         streams = torch.cat([to_unit_range(clip[name]) for name in self.layout.required], dim=0)
         item = {"video": to_unit_range(clip["video"]), "streams": streams,
                 "state": torch.from_numpy(clip["state"].astype(np.float32))}
-        if self.moving:
-            item["moving"] = torch.from_numpy(clip_moving_mask(clip))
+        if self.moving or self.focus:
+            moving = clip_moving_mask(clip)
+            if self.moving:
+                item["moving"] = torch.from_numpy(moving)
+            if self.focus:
+                item["focus"] = torch.from_numpy(moving | robot_mask(clip["robot_rgb"]))
         return item
 
 

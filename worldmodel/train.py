@@ -79,25 +79,46 @@ def sample_generator(seed: int, index: int) -> torch.Generator:
 
 
 def make_batch(dataset: ClipDataset, samples: list[tuple[int, int]], frames: int, seed: int,
-               random_crop: bool) -> dict[str, Any]:
-    """Load and crop ``(sample key, clip index)`` pairs; attach each sample's generator."""
+               random_crop: bool, crop_hw: tuple[int, int] = (0, 0), crop_focus: float = 0.0) -> dict[str, Any]:
+    """Load and crop ``(sample key, clip index)`` pairs; attach each sample's generator.
+
+    With ``random_crop`` a random window of ``frames`` frames is taken; with ``crop_hw`` also a spatial
+    crop, centred (with probability ``crop_focus``) on a random robot or moving-object pixel."""
     videos, streams, states, moving, gens = [], [], [], [], []
     for key, clip_index in samples:
         gen = sample_generator(seed, key)
         item = dataset[clip_index]
         t_total = item["video"].shape[1]
         start = int(torch.randint(t_total - frames + 1, (), generator=gen)) if random_crop else 0
-        videos.append(item["video"][:, start:start + frames])
-        streams.append(item["streams"][:, start:start + frames])
+        rows, cols = (_crop_window(item["focus"][start:start + frames], crop_hw, crop_focus, gen)
+                      if max(crop_hw) > 0 else (slice(None), slice(None)))
+        videos.append(item["video"][:, start:start + frames, rows, cols])
+        streams.append(item["streams"][:, start:start + frames, rows, cols])
         states.append(item["state"][start:start + frames])
         if "moving" in item:
-            moving.append(item["moving"][start:start + frames])
+            moving.append(item["moving"][start:start + frames, rows, cols])
         gens.append(gen)
     batch = {"video": torch.stack(videos), "streams": torch.stack(streams), "state": torch.stack(states),
              "generators": gens}
     if moving:
         batch["moving"] = torch.stack(moving)  # (B, T, H, W) bool
     return batch
+
+
+def _crop_window(focus: torch.Tensor, crop_hw: tuple[int, int], crop_focus: float, gen: torch.Generator
+                 ) -> tuple[slice, slice]:
+    """Row and column slices of one ``crop_hw`` crop of ``focus`` (T, H, W) bool frames."""
+    height, width = focus.shape[1:]
+    crop_h, crop_w = crop_hw
+    points = focus.any(dim=0).nonzero()  # (N, 2) row, col
+    if len(points) and float(torch.rand((), generator=gen)) < crop_focus:
+        row, col = points[int(torch.randint(len(points), (), generator=gen))].tolist()
+        top = min(max(row - crop_h // 2, 0), height - crop_h)
+        left = min(max(col - crop_w // 2, 0), width - crop_w)
+    else:
+        top = int(torch.randint(height - crop_h + 1, (), generator=gen))
+        left = int(torch.randint(width - crop_w + 1, (), generator=gen))
+    return slice(top, top + crop_h), slice(left, left + crop_w)
 
 
 def training_samples(seed: int, first: int, count: int, n_clips: int) -> list[tuple[int, int]]:
@@ -158,9 +179,12 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
         _check_resumable(out_dir, run)
     rank, world, device = distributed.setup()
     layout = get_layout(run.model.layout)
-    train_set = ClipDataset(data_dir, "train", layout, moving=cfg.moving_weight != 1)
+    cropped = max(cfg.crop_hw) > 0
+    train_set = ClipDataset(data_dir, "train", layout, moving=cfg.moving_weight != 1, focus=cropped)
     heldout = _optional_split(data_dir, "heldout", layout)
     model_cfg = _fit_to_data(run.model, train_set)
+    if cropped:
+        _check_crop(model_cfg, cfg.crop_hw)
     torch.manual_seed(cfg.seed)
     core = build_model(model_cfg).to(device)
     core.grad_checkpointing = cfg.grad_checkpointing
@@ -185,7 +209,8 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
         for micro in range(cfg.grad_accum):
             first = (step * cfg.grad_accum + micro) * global_batch + rank * cfg.batch_size
             batch = make_batch(train_set, training_samples(cfg.seed, first, cfg.batch_size, len(train_set)),
-                               model_cfg.frames, cfg.seed, random_crop=True)
+                               model_cfg.frames, cfg.seed, random_crop=True, crop_hw=cfg.crop_hw,
+                               crop_focus=cfg.crop_focus)
             micro_loss = flow_loss(model, core, batch, cfg, shift, device, cfg.cond_dropout) / cfg.grad_accum
             micro_loss.backward()
             loss += micro_loss.detach()
@@ -225,6 +250,19 @@ def _fit_to_data(model_cfg: Any, data: ClipDataset) -> Any:
         raise WorldModelError("layout 'state' needs clips with a (T, D > 0) state array; "
                               "prepare them with `h2r prepare` or pick --layout mesh_depth")
     return replace(model_cfg, state_dim=data.state_dim)
+
+
+def _check_crop(model_cfg: Any, crop_hw: tuple[int, int]) -> None:
+    """Crops must fit in the frame, and the model must accept them (only convolutional models do)."""
+    if model_cfg.backbone != "unet":
+        raise WorldModelError(f"crop_hw {crop_hw} needs a fully convolutional backbone (unet), not "
+                              f"{model_cfg.backbone!r}; set train.crop_hw: [0, 0] or use --config unet")
+    if crop_hw[0] > model_cfg.height or crop_hw[1] > model_cfg.width:
+        raise WorldModelError(f"crop_hw {crop_hw} is larger than the {model_cfg.height}x{model_cfg.width} clips")
+    try:
+        replace(model_cfg, height=crop_hw[0], width=crop_hw[1])
+    except WorldModelError as exc:
+        raise WorldModelError(f"crop_hw {crop_hw}: {exc}") from None
 
 
 def _optional_split(root: str | os.PathLike, split: str, layout: Any) -> ClipDataset | None:

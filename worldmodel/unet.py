@@ -20,7 +20,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from worldmodel.config import UNetModelConfig
+from worldmodel.config import UNetModelConfig, resolution_shift
+from worldmodel.flow import sampling_sigmas
 from worldmodel.layouts import Layout, get_layout
 from worldmodel.model import MIN_SIGMA, PixelSpaceModel, timestep_embedding
 
@@ -71,6 +72,9 @@ class VideoUNet(PixelSpaceModel):
         self.config = config
         self.layout: Layout = get_layout(config.layout)
         self.grad_checkpointing = False
+        # the default sampling schedule (`worldmodel.sample` uses it when no step count is asked for)
+        self.schedule_sigmas = sampling_sigmas(config.sample_steps,
+                                               resolution_shift(config, config.height, config.width))[:-1].tolist()
         cond_channels = 3 + 3 * len(self.layout.streams)
         widths = config.channels
         self.time_embed = nn.Sequential(nn.Linear(256, EMBED_DIM), nn.SiLU(), nn.Linear(EMBED_DIM, EMBED_DIM))

@@ -1,4 +1,5 @@
-"""The convolutional U-Net backbone: its warp against an exact shift, and that it learns a push by moving pixels."""
+"""The convolutional U-Net backbone: its warp against an exact shift, and that it learns a push by moving pixels,
+trained on crops and sampled on whole frames."""
 
 from __future__ import annotations
 
@@ -13,8 +14,8 @@ from worldmodel.checkpoint import build_model, load_checkpoint
 from worldmodel.config import RunConfig, TrainConfig, UNetModelConfig, model_config_from_dict, to_dict
 from worldmodel.data import load_clip
 from worldmodel.errors import WorldModelError
-from worldmodel.sample import generate
-from worldmodel.train import train
+from worldmodel.sample import default_steps, generate
+from worldmodel.train import _crop_window, train
 from worldmodel.unet import warp
 
 FRAMES, HEIGHT, WIDTH = 8, 24, 32
@@ -58,6 +59,37 @@ def test_untrained_model_predicts_the_static_frame_with_the_rendered_robot():
     assert (x0 - robot)[..., inside].abs().max() < 4 * torch.sigmoid(torch.tensor(-4.0))  # inside: the robot
 
 
+def test_default_schedule_has_the_configured_few_steps():
+    model = build_model(UNetModelConfig(frames=2, height=16, width=16, channels=(8, 8), sample_steps=6))
+    assert default_steps(model) == 6 and model.schedule_sigmas[0] == 1.0
+    assert all(a > b > 0 for a, b in zip(model.schedule_sigmas, model.schedule_sigmas[1:]))
+
+
+def test_focused_crops_hold_a_focus_pixel_and_stay_inside_the_frame():
+    focus = torch.zeros(3, 40, 60, dtype=torch.bool)
+    focus[1, 37, 2] = True  # one pixel near the bottom-left corner
+    for key in range(50):
+        rows, cols = _crop_window(focus, (16, 24), 1.0, torch.Generator().manual_seed(key))
+        assert (rows.stop - rows.start, cols.stop - cols.start) == (16, 24)
+        assert 0 <= rows.start and rows.stop <= 40 and 0 <= cols.start and cols.stop <= 60
+        assert focus[:, rows, cols].any()
+    tops = {_crop_window(focus, (16, 24), 0.0, torch.Generator().manual_seed(k))[0].start for k in range(50)}
+    assert len(tops) > 5  # unfocused crops are spread over the frame
+
+
+def test_crops_are_refused_for_the_dit_and_beyond_the_frame(tmp_path):
+    from worldmodel.config import TinyModelConfig
+
+    clips = write_clips(tmp_path / "clips", FRAMES, HEIGHT, WIDTH, [PUSH_ROW], [2.0])
+    runs = [(TinyModelConfig(frames=FRAMES, height=HEIGHT, width=WIDTH, patch_hw=8), "fully convolutional"),
+            (UNetModelConfig(frames=FRAMES, height=HEIGHT, width=WIDTH, channels=(8, 8)), "larger than"),
+            (UNetModelConfig(frames=FRAMES, height=HEIGHT, width=WIDTH, channels=(8, 8, 8)), "multiples of 8")]
+    for model, message in runs:
+        crop = (12, 20) if message == "multiples of 8" else (16, 40) if message == "larger than" else (16, 16)
+        with pytest.raises(WorldModelError, match=message):
+            train(RunConfig(model, TrainConfig(steps=1, crop_hw=crop)), clips, tmp_path / "run")
+
+
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     torch.set_num_threads(1)
@@ -66,7 +98,7 @@ def trained(tmp_path_factory):
     model = UNetModelConfig(frames=FRAMES, height=HEIGHT, width=WIDTH, channels=(16, 32, 32), max_flow_px=8.0,
                             shift_ref_hw=(HEIGHT, WIDTH))
     cfg = TrainConfig(steps=200, batch_size=2, lr=2e-3, warmup_steps=20, ema_decay=0.99, cond_dropout=0.0,
-                      log_every=10, eval_every=10**9, ckpt_every=10**9, sample_every=10**9)
+                      crop_hw=(16, 24), crop_focus=0.9, log_every=10, eval_every=10**9, ckpt_every=10**9, sample_every=10**9)
     train(RunConfig(model, cfg), clips, root / "run")
     return load_checkpoint(root / "run"), [load_clip(clips / f"clip_{i:03d}.npz") for i in range(2)]
 
