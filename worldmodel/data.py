@@ -88,17 +88,20 @@ class ClipDataset(Dataset):
     streams in ``layout.required`` order (static RGB first); with ``moving``, also ``"moving"``: the
     (T,H,W) bool moving-object pixels of ``metrics.clip_moving_mask`` (clips must have ``robot_rgb``);
     with ``focus``, also ``"focus"``: those pixels united with the rendered robot's, (T,H,W) bool.
+    States of different sizes (embodiments with more or fewer hand joints) are zero-padded to ``state_dim``
+    (default: the largest in the split).
     """
 
     def __init__(self, root: str | os.PathLike, split: str, layout: Layout, moving: bool = False,
-                 focus: bool = False):
+                 focus: bool = False, state_dim: int | None = None):
         if split not in SPLITS:
             raise WorldModelError(f"split {split!r} is not one of {', '.join(SPLITS)}")
         root = Path(root)
         if not root.is_dir():
             raise WorldModelError(f"{root}: no such clips directory; make one with `h2r prepare`")
         self.layout = layout
-        self.paths = [p for p in sorted(root.rglob("*.npz")) if _split_of(p) == split]
+        headers = {p: _header(p) for p in sorted(root.rglob("*.npz"))}
+        self.paths = [p for p, (clip_split, _) in headers.items() if clip_split == split]
         if not self.paths:
             raise WorldModelError(f"{root}: no {split!r} clips (*.npz written by worldmodel.data.save_clip)")
         first = load_clip(self.paths[0])
@@ -109,7 +112,11 @@ class ClipDataset(Dataset):
                                   "moving_weight 1 and crop_hw [0, 0]")
         self.moving, self.focus = moving, focus
         self.shape = tuple(first["video"].shape)  # (T, H, W, 3)
-        self.state_dim = int(first["state"].shape[1])
+        widest = max(headers[p][1] for p in self.paths)
+        if state_dim is not None and widest > state_dim:
+            raise WorldModelError(f"{root}: {split!r} clips have states of up to {widest} values, more than the "
+                                  f"model's {state_dim}; use clips of the embodiments the model was trained on")
+        self.state_dim = widest if state_dim is None else state_dim
 
     def __len__(self) -> int:
         return len(self.paths)
@@ -120,8 +127,9 @@ class ClipDataset(Dataset):
             raise WorldModelError(f"{self.paths[index]}: video shape {clip['video'].shape} differs from "
                                   f"{self.shape} of the first clip; prepare all clips at one size")
         streams = torch.cat([to_unit_range(clip[name]) for name in self.layout.required], dim=0)
-        item = {"video": to_unit_range(clip["video"]), "streams": streams,
-                "state": torch.from_numpy(clip["state"].astype(np.float32))}
+        state = np.zeros((len(clip["state"]), self.state_dim), np.float32)
+        state[:, :clip["state"].shape[1]] = clip["state"]
+        item = {"video": to_unit_range(clip["video"]), "streams": streams, "state": torch.from_numpy(state)}
         if self.moving or self.focus:
             moving = clip_moving_mask(clip)
             if self.moving:
@@ -131,9 +139,11 @@ class ClipDataset(Dataset):
         return item
 
 
-def _split_of(path: Path) -> str:
+def _header(path: Path) -> tuple[str, int]:
+    """A clip file's split and state size, read without its images."""
     try:
         with np.load(path, allow_pickle=False) as data:
-            return str(data["split"]) if "split" in data.files else "train"
+            split = str(data["split"]) if "split" in data.files else "train"
+            return split, int(data["state"].shape[1]) if "state" in data.files else 0
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise WorldModelError(f"{path}: not a readable clip .npz ({exc})") from None

@@ -115,7 +115,9 @@ def _state_tensor(model: nn.Module, state: np.ndarray | None, frames: int) -> to
     dim = model.config.state_dim
     if not model.layout.uses_state:
         return torch.zeros(1, frames, 0)
-    if state is None or np.shape(state) != (frames, dim):
-        raise WorldModelError(f"layout {model.layout.name!r} needs a ({frames}, {dim}) state array, "
+    if state is None or np.ndim(state) != 2 or len(state) != frames or np.shape(state)[1] > dim:
+        raise WorldModelError(f"layout {model.layout.name!r} needs a ({frames}, D <= {dim}) state array, "
                               f"got {None if state is None else np.shape(state)}")
-    return torch.as_tensor(np.asarray(state, np.float32))[None]
+    padded = np.zeros((frames, dim), np.float32)  # narrower states (fewer hand joints) are zero-padded, as in training
+    padded[:, :np.shape(state)[1]] = state
+    return torch.as_tensor(padded)[None]

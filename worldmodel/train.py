@@ -181,7 +181,7 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
     layout = get_layout(run.model.layout)
     cropped = max(cfg.crop_hw) > 0
     train_set = ClipDataset(data_dir, "train", layout, moving=cfg.moving_weight != 1, focus=cropped)
-    heldout = _optional_split(data_dir, "heldout", layout)
+    heldout = _optional_split(data_dir, "heldout", layout, train_set.state_dim)
     model_cfg = _fit_to_data(run.model, train_set)
     if cropped:
         _check_crop(model_cfg, cfg.crop_hw)
@@ -265,9 +265,9 @@ def _check_crop(model_cfg: Any, crop_hw: tuple[int, int]) -> None:
         raise WorldModelError(f"crop_hw {crop_hw}: {exc}") from None
 
 
-def _optional_split(root: str | os.PathLike, split: str, layout: Any) -> ClipDataset | None:
+def _optional_split(root: str | os.PathLike, split: str, layout: Any, state_dim: int) -> ClipDataset | None:
     try:
-        return ClipDataset(root, split, layout)
+        return ClipDataset(root, split, layout, state_dim=state_dim)
     except WorldModelError as exc:
         if f"no {split!r} clips" in str(exc):
             return None

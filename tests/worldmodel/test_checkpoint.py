@@ -64,10 +64,16 @@ def test_state_layout_needs_state(tmp_path):
     save_checkpoint(tmp_path / "ckpt", randomised("state", state_dim=2), TrainConfig(), 1, "")
     model = load_checkpoint(tmp_path / "ckpt")
     clip = push_clip(4, 16, 16, row=2, speed=2.0, size=4)
-    with pytest.raises(WorldModelError, match=r"needs a \(4, 2\) state array"):
+    with pytest.raises(WorldModelError, match=r"needs a \(4, D <= 2\) state array"):
         generate(model, {"static_rgb": clip["static_rgb"]}, steps=2)
+    with pytest.raises(WorldModelError, match=r"got \(4, 3\)"):
+        generate(model, {"static_rgb": clip["static_rgb"]}, state=np.zeros((4, 3), np.float32), steps=2)
     video = generate(model, {"static_rgb": clip["static_rgb"]}, state=clip["state"], steps=2)
     assert video.shape == (4, 16, 16, 3) and video.dtype == np.uint8
+    # a narrower state (an embodiment with fewer hand joints) samples as its zero-padded form
+    narrow = generate(model, {"static_rgb": clip["static_rgb"]}, state=clip["state"][:, :1], steps=2)
+    padded = np.concatenate([clip["state"][:, :1], np.zeros((4, 1), np.float32)], axis=1)
+    np.testing.assert_array_equal(narrow, generate(model, {"static_rgb": clip["static_rgb"]}, state=padded, steps=2))
 
 
 def test_corrupt_or_mismatched_checkpoints_are_clear_errors(tmp_path):

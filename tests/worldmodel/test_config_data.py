@@ -60,6 +60,13 @@ def test_clip_round_trip_and_dataset(tmp_path):
     assert float(item["video"].min()) >= -1 and float(item["video"].max()) <= 1
     expected = torch.from_numpy(streams["robot_rgb"]).permute(3, 0, 1, 2).float() / 127.5 - 1
     torch.testing.assert_close(item["streams"][3:6], expected)  # static first, then robot RGB
+    # embodiments with different state sizes share one dataset: narrower states are zero-padded
+    save_clip(tmp_path / "clips" / "c3.npz", **{**streams, "state": streams["state"][:, :1]}, split="train")
+    mixed = ClipDataset(tmp_path / "clips", "train", get_layout("state"))
+    assert mixed.state_dim == 2 and torch.equal(mixed[2]["state"][:, 1], torch.zeros(6))
+    assert torch.equal(mixed[2]["state"][:, 0], torch.from_numpy(streams["state"][:, 0]))
+    with pytest.raises(WorldModelError, match="states of up to 2 values, more than the model's 1"):
+        ClipDataset(tmp_path / "clips", "train", get_layout("state"), state_dim=1)
     save_clip(tmp_path / "train_only" / "c.npz", **streams)
     with pytest.raises(WorldModelError, match="no 'heldout' clips"):
         ClipDataset(tmp_path / "train_only", "heldout", get_layout("mesh"))
