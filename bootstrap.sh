@@ -20,7 +20,9 @@ python="${PYTHON:-python3}"
 [ -x .venv/bin/python ] || "$python" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q "torch==2.13.0"
-.venv/bin/python -m pip install -q -e ".[test]"
+extras="test"
+[ "$job" = test ] && extras="test,wan"  # the tests also run the Wan2.1 adapter on tiny random configs
+.venv/bin/python -m pip install -q -e ".[$extras]"
 
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
 case "$job" in
