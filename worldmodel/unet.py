@@ -4,7 +4,8 @@ A strided stem halves the resolution; each level then applies residual blocks of
 (factorised space-time, as in VDM), modulated (FiLM) by the noise level and an optional per-frame state.
 The noisy video and the conditioning streams (static RGB first, then the layout's rendered streams) enter
 on the channel axis, and enter again at full resolution in the head, so a rendered robot and the target
-share pixels and sharp rendered edges need not pass through the downsampled path.
+share pixels, and neither sharp rendered edges nor the sharp content of a nearly clean input (low noise
+levels) need pass through the downsampled path.
 
 The network does not paint the clean video directly. Its head gives, per pixel, a backward flow
 (in pixels, bounded by ``max_flow_px``) that warps the static frame, a robot opacity that blends in the
@@ -94,7 +95,7 @@ class VideoUNet(PixelSpaceModel):
         for level in reversed(range(len(widths) - 1)):
             self.up.append(ResBlock(widths[level + 1] + widths[level], widths[level], config.temporal))
         self.head_norm = nn.GroupNorm(_groups(widths[0]), widths[0])
-        self.head = nn.Conv2d(widths[0] + cond_channels, HEAD_CHANNELS, 3, padding=1)
+        self.head = nn.Conv2d(widths[0] + 3 + cond_channels, HEAD_CHANNELS, 3, padding=1)
         nn.init.zeros_(self.head.weight)
         with torch.no_grad():  # start as "the static frame, with the robot where it is rendered"
             self.head.bias.copy_(torch.tensor([0.0, 0.0, -ROBOT_LOGIT, -4.0, 0.0, 0.0, 0.0]))
@@ -116,7 +117,8 @@ class VideoUNet(PixelSpaceModel):
             emb = emb + self.state_embed(state.to(z.dtype))
         emb = emb.expand(batch, frames, EMBED_DIM).reshape(batch * frames, EMBED_DIM)
         cond_f = cond.transpose(1, 2).reshape(batch * frames, -1, height, width)  # (B*T, C, H, W)
-        x = self.stem(torch.cat([z.transpose(1, 2).reshape(batch * frames, 3, height, width), cond_f], dim=1))
+        z_f = z.transpose(1, 2).reshape(batch * frames, 3, height, width)
+        x = self.stem(torch.cat([z_f, cond_f], dim=1))
         skips = []
         for level, blocks in enumerate(self.down):
             for block in blocks:
@@ -130,7 +132,7 @@ class VideoUNet(PixelSpaceModel):
             x = F.interpolate(x, size=skip.shape[-2:], mode="nearest")
             x = self._run(block, torch.cat([x, skip], dim=1), emb, frames)
         x = F.interpolate(F.silu(self.head_norm(x)), size=(height, width), mode="bilinear", align_corners=False)
-        out = self.head(torch.cat([x, cond_f], dim=1))  # (B*T, 7, H, W)
+        out = self.head(torch.cat([x, z_f, cond_f], dim=1))  # (B*T, 7, H, W)
         static, robot = cond_f[:, :3], cond_f[:, 3:6] if self.layout.streams else None
         flow_px = self.config.max_flow_px * torch.tanh(out[:, :2])
         warped = warp(static, flow_px)
