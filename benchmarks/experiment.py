@@ -1,8 +1,8 @@
 """The simulated benchmark behind the paper's tables: data, equal-budget training of the variants,
 held-out evaluation, and a markdown report with frame strips.
 
-    python benchmarks/experiment.py [--quick] [--work DIR] [--out DIR] [--steps N] [--seeds 0 1 2]
-                                    [--only VARIANT ...] [--verify VARIANT ...]
+    python benchmarks/experiment.py [--quick] [--scale full|v2] [--work DIR] [--out DIR] [--steps N]
+                                    [--seeds 0 1 2] [--only VARIANT ...] [--verify VARIANT ...]
 
 Stages, each an `h2r` command (printed, recorded in the report, skipped when its output exists):
 `h2r simdata` -> `h2r prepare` once per robot signal (nominal, raw, logged) -> `h2r train` per
@@ -18,7 +18,7 @@ Variants (paper Table 1, Table 2 and the oracle-state diagnostic; same steps, ba
     mesh_depth      nominal -> nominal, mesh + end-effector and scene depth (the default model)
     logged_logged   logged  -> logged,  mesh_depth on logged states (oracle)
     logged_nominal  logged  -> nominal, the logged-state model tested on nominal renders
-    default         nominal -> nominal, mesh_depth trained DEFAULT_STEPS_FACTOR times longer: the model
+    default         nominal -> nominal, mesh_depth trained the scale's default_factor times longer: the model
                     `h2r convert` ships with (`--ship-default`)
     default_mean    the default model's run sampled with one Euler step (`h2r eval --steps 1`): its estimate
                     of the conditional mean video, the prediction that minimises expected squared error
@@ -38,7 +38,10 @@ robot really is), so all variants are scored on the same pixels.
 variants; a last run without it finds their outputs and writes the report. `logged_logged` and
 `logged_nominal` share one training run: give them to one process (`h2r train` refuses a run folder
 that another process is training).
-Full run: 48 episodes at 64x112, 17-frame clips, the `tiny` preset (hours on 2 CPU cores).
+Full run (`--scale full`, docs/results.md): the data and model of examples/train_default_model.sh, 64 episodes of
+four embodiments at 128x224, 17-frame clips, the U-Net of examples/default_model.yaml at 500 steps per variant and
+2000 for `default` (hours on 2 CPU cores). `--scale v2` (docs/results_v2): 48 `panda_inspire` episodes at 64x112
+and the `tiny` DiT, the experiment as it was before the shared scene module.
 `--verify` retrains variants from scratch into WORK/verify and reports whether the weights came out the same.
 `--quick`: 3 episodes at 32x48, 9-frame clips, a 1-block model and 10 steps (minutes; a smoke test).
 """
@@ -68,12 +71,11 @@ from worldmodel.evaluate import BASELINES, evaluate
 
 REPO = Path(__file__).resolve().parent.parent
 RESULTS = REPO / "benchmarks" / "results" / "experiment.json"
+RESULTS_V2 = REPO / "benchmarks" / "results" / "experiment_v2.json"  # the results of docs/results_v2
 DEFAULT_MODEL = REPO / "checkpoints" / "default"
 SIGNALS = ("nominal", "raw", "logged")
-DEFAULT_STEPS_FACTOR = 3
 MOVING_WEIGHT = 100.0  # loss weight of moving-object pixels in the `mesh_depth_moving` variant (not tuned)
 REGRESSION_LOGIT = 8.0  # the `regression` variant's one training noise level, as a logit: sigma = 0.99966
-TEST_SEED = 2  # simdata seed of the extra held-out episodes (the training episodes use seed 1)
 # evaluated on the extra held-out episodes too
 TEST_VARIANTS = ("mesh_depth", "default", "default_mean", "mesh_depth_moving", "mesh_depth_moving_mean",
                  "regression")
@@ -91,19 +93,25 @@ class Variant:
     layout: str
     test_signal: str
     label: str
-    steps_factor: int = 1  # training steps, as a multiple of the shared budget
+    steps_factor: int | None = 1  # training steps, as a multiple of the shared budget; None: the scale's default_factor
     moving_weight: float = 1.0  # `h2r train --moving-weight`
     sample_steps: int | None = None  # `h2r eval --steps`; None: the model's default
     noise_logit: float | None = None  # train at the one noise level sigmoid(noise_logit); None: logit-normal
 
-    def run_name(self, seed: int, steps: int) -> str:
-        suffix = f"_{steps * self.steps_factor}steps" if self.steps_factor > 1 else ""
+    def factor(self, scale: Scale) -> int:
+        return scale.default_factor if self.steps_factor is None else self.steps_factor
+
+    def total_steps(self, scale: Scale) -> int:
+        return scale.steps * self.factor(scale)
+
+    def run_name(self, seed: int, scale: Scale) -> str:
+        suffix = f"_{self.total_steps(scale)}steps" if self.factor(scale) > 1 else ""
         suffix += f"_moving{self.moving_weight:g}" if self.moving_weight != 1 else ""
         suffix += f"_logit{self.noise_logit:g}" if self.noise_logit is not None else ""
         return f"{self.train_signal}_{self.layout}_s{seed}{suffix}"
 
-    def title(self, steps: int) -> str:
-        title = f"{self.label}, {steps * self.steps_factor} steps" if self.steps_factor > 1 else self.label
+    def title(self, scale: Scale) -> str:
+        title = f"{self.label}, {self.total_steps(scale)} steps" if self.factor(scale) > 1 else self.label
         return title + (f", {self.sample_steps}-step sampling" if self.sample_steps else "")
 
     def eval_options(self) -> list[str]:
@@ -116,7 +124,7 @@ class Variant:
 
 
 DEFAULT_VARIANT = Variant("default", "nominal", "mesh_depth", "nominal", "mesh + depth, nominal (default model)",
-                          steps_factor=DEFAULT_STEPS_FACTOR)
+                          steps_factor=None)
 MOVING_VARIANT = Variant("mesh_depth_moving", "nominal", "mesh_depth", "nominal",
                          f"mesh + depth, nominal, moving-object pixels x{MOVING_WEIGHT:g} in the loss",
                          moving_weight=MOVING_WEIGHT)
@@ -176,12 +184,23 @@ class Scale:
     steps: int
     workers: int       # simdata processes
     test_episodes: int  # extra episodes, all held out, for the moving-object claims
+    robot: str = "panda_inspire"  # `h2r simdata --robot`: one robot, or several separated by commas
+    data_seeds: tuple[int, int] = (1, 2)  # simdata seeds of the training episodes and of the extra held-out ones
+    default_factor: int = 3  # the `default` variant trains this many times the shared budget
 
 
-FULL = Scale(episodes=48, episode_frames=96, size="64x112", clip_frames=17, heldout=0.1, config="tiny", steps=1000,
-             workers=2, test_episodes=48)
+# the scale of docs/results_v2 (before the shared scene module): one robot, 64x112, the tiny DiT
+V2 = Scale(episodes=48, episode_frames=96, size="64x112", clip_frames=17, heldout=0.1, config="tiny", steps=1000,
+           workers=2, test_episodes=48)
+# the scale of docs/results.md: the data and model of examples/train_default_model.sh (four embodiments at
+# 128x224, the U-Net trained on crops), every variant at a quarter of the default model's steps
+FULL = Scale(episodes=64, episode_frames=96, size="128x224", clip_frames=17, heldout=0.1,
+             config="examples/default_model.yaml", steps=500, workers=2, test_episodes=16,
+             robot="panda_inspire,panda_allegro,panda_gripper,xarm7_inspire", data_seeds=(11, 12), default_factor=4)
 QUICK = Scale(episodes=3, episode_frames=20, size="32x48", clip_frames=9, heldout=0.5, config="quick", steps=10,
               workers=1, test_episodes=1)
+SCALES = {"full": FULL, "v2": V2}
+BACKBONES = {"tiny": "Tiny pixel-space video DiT", "unet": "Convolutional video U-Net (`worldmodel/unet.py`)"}
 QUICK_CONFIG = {"preset": "tiny",
                 "model": {"frames": 9, "height": 32, "width": 48, "dim": 32, "depth": 1, "heads": 2},
                 "train": {"batch_size": 2, "warmup_steps": 2, "eval_every": 1000, "sample_every": 1000}}
@@ -213,7 +232,7 @@ class Runner:
         subprocess.run([sys.executable, "-m", "h2r", *args, *extra], check=True, env=env, cwd=REPO)
 
 
-def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, robot: str,
+def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner,
                    only: tuple[str, ...] = (), verify: tuple[str, ...] = ()) -> dict:
     """All stages; returns {variant: {seed: eval results}}, the same for the extra held-out episodes
     (``test_results``, TEST_VARIANTS only), training wall times, and the retraining checks (``reproduced``)
@@ -223,11 +242,12 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
         config = str(work / "quick_config.json")
         work.mkdir(parents=True, exist_ok=True)
         Path(config).write_text(json.dumps(QUICK_CONFIG, indent=2) + "\n")
-    datasets = (("", scale.episodes, 1, scale.heldout, SIGNALS),  # (prefix, episodes, seed, held-out share, signals)
-                ("test_", scale.test_episodes, TEST_SEED, 1, ("nominal", "logged")))
+    train_seed, test_seed = scale.data_seeds
+    datasets = (("", scale.episodes, train_seed, scale.heldout, SIGNALS),  # (prefix, episodes, seed, held-out, signals)
+                ("test_", scale.test_episodes, test_seed, 1, ("nominal", "logged")))
     for prefix, n_episodes, seed, heldout, signals in datasets:
         episodes = work / f"{prefix}episodes"
-        runner.h2r(["simdata", "-o", str(episodes), "--episodes", str(n_episodes), "--robot", robot,
+        runner.h2r(["simdata", "-o", str(episodes), "--episodes", str(n_episodes), "--robot", scale.robot,
                     "--size", scale.size, "--frames", str(scale.episode_frames), "--seed", str(seed), "--workers",
                     str(scale.workers)], episodes / INDEX_FILE)  # the index is written last
         for signal in signals:
@@ -243,8 +263,8 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner, r
             continue
         results[v.name] = {}
         for seed in seeds:
-            run = work / "runs" / v.run_name(seed, scale.steps)
-            steps = scale.steps * v.steps_factor
+            run = work / "runs" / v.run_name(seed, scale)
+            steps = v.total_steps(scale)
             _train(runner, v, work, config, seed, steps, run)
             meta = _checkpoint_meta(run)
             trained = meta.get("step") == steps
@@ -434,7 +454,7 @@ def data_versions(record: dict | None) -> str:
     return f"Episodes made by {record['code']} with {packages}, Python {record['python']} (`episodes.json`)."
 
 
-def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path, robot: str, wall_s: float) -> str:
+def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path, wall_s: float) -> str:
     """The markdown report; copies the first seed's frame strips into ``out``."""
     results = run["results"]
     first = results["mesh_depth"][seeds[0]]
@@ -445,7 +465,7 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
                f"{', '.join(f'{x:.1f}' for x in os.getloadavg())}; "
                + ("assembled from finished runs (--report-only); training wall times below." if runner.dry
                   else f"total wall time {wall_s / 60:.1f} min."))
-    setup = (f"Data: {scale.episodes} simulated `{robot}` episodes of {scale.episode_frames} frames at {scale.size}, "
+    setup = (f"Data: {scale.episodes} simulated `{scale.robot}` episodes of {scale.episode_frames} frames at {scale.size}, "
              f"{scale.clip_frames}-frame clips, held-out share {scale.heldout} by episode ({first['clips']} "
              f"held-out clips, {first['clips_with_motion']} with moving-object pixels, which are "
              f"{_moving_share(first):.3f}% of all held-out pixels). Training: config "
@@ -460,7 +480,7 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
         lines += [f"## {title}", "", header]
         for name in names:
             v = BY_NAME[name]
-            lines.append(metric_row(v.title(scale.steps), [r["methods"]["model"] for r in results[name].values()],
+            lines.append(metric_row(v.title(scale), [r["methods"]["model"] for r in results[name].values()],
                                     metrics))
         lines.append("")
         if note:
@@ -492,7 +512,7 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
     for v in (v for v in VARIANTS if seeds[0] in results[v.name]):
         png = Path(results[v.name][seeds[0]]["strip"]["png"])
         (out / f"strip_{v.name}.png").write_bytes(png.read_bytes())
-        lines.append(f"**{v.title(scale.steps)}**  \n![{v.name}](results/strip_{v.name}.png)\n")
+        lines.append(f"**{v.title(scale)}**  \n![{v.name}](results/strip_{v.name}.png)\n")
     lines += reproduced_section(run["reproduced"])
     lines += ["## Training wall time", "", ("Runs may have shared the CPU with each other (`--only` in several "
               "processes), so these say what a run cost here, not how the variants compare in speed."), ""]
@@ -521,7 +541,7 @@ def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: s
     """The report's section on the extra held-out episodes: means and the moving-object claims there."""
     done = [v for v in VARIANTS if v.name in TEST_VARIANTS and seed in test_results.get(v.name, {})]
     intro = ("The held-out split above has few clips with motion, so the moving-object claims are tested again on "
-             f"a second set: {scale.test_episodes} new episodes (`h2r simdata --seed {TEST_SEED}`), all held out, "
+             f"a second set: {scale.test_episodes} new episodes (`h2r simdata --seed {scale.data_seeds[1]}`), all held out, "
              "scored the same way. This set was added after the table above left those claims unresolved, and "
              "before its own results were known.")
     later = [f"`{v.name}`" for v in done if v.moving_weight != 1 or v.sample_steps]  # added after seeing this set
@@ -534,18 +554,18 @@ def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: s
     lines += [(f"{first['clips']} clips, {first['clips_with_motion']} with moving-object pixels "
                f"({_moving_share(first):.3f}% of "
                "all pixels)."), "", header]
-    lines += [metric_row(v.title(scale.steps), [r["methods"]["model"] for r in test_results[v.name].values()], metrics)
+    lines += [metric_row(v.title(scale), [r["methods"]["model"] for r in test_results[v.name].values()], metrics)
               for v in done]
     lines += [metric_row(f"{method} baseline", [first["methods"][method]], metrics) for method in BASELINES]
     return lines + ["", *claim_lines(test_results, seed, EXTRA_SET_CLAIMS), ""]
 
 
-def blur_claims(steps: int) -> tuple:
+def blur_claims(scale: Scale) -> tuple:
     """The claims against the blurred-static control (its results go in as the variant "control")."""
     bar = f"static blurred {BLUR_CLAIM_PX:g} px"
     return ((f"blurring the static frame by {BLUR_CLAIM_PX:g} px beats it on moving-object pixels", ("control", bar),
              ("control", "static"), "psnr_moving", 0.0),
-            *((f"{BY_NAME[n].title(steps)} beats the {bar} frame on moving-object pixels", (n, "model"),
+            *((f"{BY_NAME[n].title(scale)} beats the {bar} frame on moving-object pixels", (n, "model"),
                ("control", bar), "psnr_moving", 0.0) for n in CHECKED))
 
 
@@ -556,7 +576,7 @@ def metric_check_section(run: dict, seed: int, scale: Scale) -> list[str]:
             (f"{scale.test_episodes} more episodes", run["test_results"], run["controls"]["test_"]))
     blurs = [f"static blurred {sigma:g} px" for sigma in BLUR_PX]
     rows = [*((b, ("control", b)) for b in blurs), ("composite baseline", ("control", "composite")),
-            *((BY_NAME[n].title(scale.steps), (n, "model")) for n in CHECKED)]
+            *((BY_NAME[n].title(scale), (n, "model")) for n in CHECKED)]
     lines = ["## What the moving-object metric rewards", "",
              ("On moving-object pixels the static frame is wrong by construction (they are where the target differs "
               "from it), so any prediction that hedges between an object's old place and its surroundings can beat it "
@@ -582,7 +602,7 @@ def metric_check_section(run: dict, seed: int, scale: Scale) -> list[str]:
                 cells.append(f"{d['mean']:+.2f} ({d['episodes_ci'][0]:+.2f} to {d['episodes_ci'][1]:+.2f})"
                              if d["clips"] else "no clip has motion")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    claims = blur_claims(scale.steps)
+    claims = blur_claims(scale)
     for name, results, control in sets:
         lines += ["", f"Claims on the {name}:", "", *claim_lines(results | {"control": {seed: control}}, seed, claims)]
     return lines + [""]
@@ -607,7 +627,7 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
                  ) -> Path:
     """Copy the `default` variant's checkpoint of ``seed`` to ``target`` (checkpoints/default) with a model card."""
     variant = BY_NAME["default"]
-    name = variant.run_name(seed, scale.steps)
+    name = variant.run_name(seed, scale)
     source = work / "runs" / name / "checkpoint"
     meta = _checkpoint_meta(source.parent)
     evaluation = run["results"]["default"][seed]
@@ -617,28 +637,29 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
     commands = [c for c in runner.commands if any(k in c for k in ("h2r simdata", "--signal nominal", f"runs/{name}"))]
     extra = run.get("test_results", {}).get("default", {}).get(seed)
     extra_line = [] if extra is None else [
-        f"On {scale.test_episodes} more held-out episodes (simdata seed {TEST_SEED}; {extra['clips']} clips, "
+        f"On {scale.test_episodes} more held-out episodes (simdata seed {scale.data_seeds[1]}; {extra['clips']} clips, "
         f"{extra['clips_with_motion']} with motion), moving-object PSNR dB: "
         + ", ".join(f"{m} {_num(extra['methods'][m]['mean'].get('psnr_moving'))}" for m in ("model", *BASELINES))
         + ".", ""]
     params = sum(t.numel() for t in read_weights(source / "model.safetensors").values())
     card = "\n".join([
         "# Default world model (`h2r convert` without `--model`)", "",
-        (f"Tiny pixel-space video DiT, layout `{meta['layout']}` (robot RGB + end-effector depth + scene depth, "
-        f"static RGB in the inpainting slot), {params / 1e6:.2f} M parameters, "
-        f"{meta['model']['frames']} frames at {meta['model']['height']}x{meta['model']['width']}; longer videos are "
-        "sampled in windows of that length. Trained from scratch on CPU by `benchmarks/experiment.py` (its "
-        f"`default` variant: the `mesh_depth` command with {variant.steps_factor}x the steps); "
-        "`examples/train_default_model.sh` runs the same data and training commands."), "",
-        (f"- **Data:** {scale.episodes} simulated `panda_inspire` table-top episodes (`h2r simdata`, seed 1) of "
-        f"{scale.episode_frames} frames, cut into {scale.clip_frames}-frame clips at {scale.size} rendered from the "
-        f"nominal trajectory (`h2r prepare --signal nominal`); {int(scale.heldout * 100)}% of episodes held out."),
+        (f"{BACKBONES.get(meta['model']['backbone'], meta['model']['backbone'])}, layout `{meta['layout']}`, "
+        f"{params / 1e6:.2f} M parameters, {meta['model']['frames']} frames at "
+        f"{meta['model']['height']}x{meta['model']['width']}; longer videos are sampled in windows of that length. "
+        "Trained from scratch on CPU by `benchmarks/experiment.py` (its `default` variant: the `mesh_depth` command "
+        f"with {variant.factor(scale)}x the steps); `examples/train_default_model.sh` runs the same data and "
+        "training commands."), "",
+        (f"- **Data:** {scale.episodes} simulated `{scale.robot}` table-top episodes (`h2r simdata`, seed "
+        f"{scale.data_seeds[0]}) of {scale.episode_frames} frames, cut into {scale.clip_frames}-frame clips at "
+        f"{scale.size} rendered from the nominal trajectory (`h2r prepare --signal nominal`); "
+        f"{int(scale.heldout * 100)}% of episodes held out."),
         (f"- **Training:** {meta['step']} steps of batch {meta['train']['batch_size']}, AdamW lr "
         f"{meta['train']['lr']}, EMA {meta['train']['ema_decay']}, seed {meta['train']['seed']}; "
         "on a 2-core CPU (machine and load: `docs/results.md`; torch threads as in the command below), training "
         f"wall time {_wall(run['train_s'].get(name), 'min')}."),
         (f"- **Held-out metrics** ({evaluation['clips']} clips, {evaluation['clips_with_motion']} with moving-object "
-        "pixels; sampling with 20 Euler steps, seed 0):"), "",
+        f"pixels; sampling with {meta['model'].get('sample_steps', 20)} Euler steps, seed 0):"), "",
         "| method | PSNR dB | SSIM | moving-object PSNR dB |", "|---|---|---|---|", *rows, "", *extra_line,
         "Full comparison with the other variants: `docs/results.md`.", "", "## Commands", "", "```",
         *commands, "```", ""])
@@ -654,12 +675,15 @@ def ship_default(work: Path, run: dict, seed: int, runner: Runner, scale: Scale,
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="tiny data, a 1-block model and 10 steps per variant")
-    p.add_argument("--work", type=Path, default=REPO / "data" / "experiment", help="data and runs folder")
+    p.add_argument("--work", type=Path, help="data and runs folder (default data/experiment, data/experiment_v2 "
+                   "for --scale v2)")
     p.add_argument("--out", type=Path, help="report folder (default docs/, or WORK/report with --quick); the "
                    "JSON goes to OUT/results/, or to benchmarks/results/experiment.json for a full run into docs/")
     p.add_argument("--steps", type=int, help="training steps per variant (default 1000, 10 with --quick)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (default 0)")
-    p.add_argument("--robot", default="panda_inspire", help="simulated robot (default panda_inspire)")
+    p.add_argument("--scale", choices=SCALES, default="full",
+                   help="full: the current data and model (default); v2: the data and tiny DiT of docs/results_v2")
+    p.add_argument("--robot", help="simulated robot(s), comma-separated (default: the scale's)")
     p.add_argument("--threads", type=int, help="torch threads per training run")
     p.add_argument("--report-only", action="store_true",
                    help="write the report from the finished runs; list the missing ones as not run")
@@ -670,21 +694,23 @@ def main() -> None:
     p.add_argument("--verify", nargs="+", choices=[v.name for v in VARIANTS], default=(),
                    help="retrain these variants from scratch (each seed) and compare their weights with the runs'")
     args = p.parse_args()
-    if args.ship_default and (args.quick or args.only):
-        p.error("--ship-default needs the full experiment (no --quick, no --only)")
-    scale = QUICK if args.quick else FULL
-    if args.steps:
-        scale = Scale(**{**scale.__dict__, "steps": args.steps})
-    out = args.out or (args.work / "report" if args.quick else REPO / "docs")
+    if args.ship_default and (args.quick or args.only or args.scale != "full"):
+        p.error("--ship-default needs the full experiment (no --quick, no --only, --scale full)")
+    scale = QUICK if args.quick else SCALES[args.scale]
+    scale = replace(scale, **{k: v for k, v in (("steps", args.steps), ("robot", args.robot)) if v})
+    args.work = args.work or REPO / "data" / ("experiment" if args.scale == "full" else f"experiment_{args.scale}")
+    docs = REPO / "docs" / ("" if args.scale == "full" else f"results_{args.scale}")
+    out = args.out or (args.work / "report" if args.quick else docs)
     runner = Runner(args.threads, dry=args.report_only)
     start = time.perf_counter()
-    run = run_experiment(args.work, scale, args.seeds, runner, args.robot, tuple(args.only), tuple(args.verify))
+    run = run_experiment(args.work, scale, args.seeds, runner, tuple(args.only), tuple(args.verify))
     if args.only:
         print(f"finished {', '.join(args.only)}; rerun without --only for the report")
         return
-    text = report(run, args.seeds, scale, runner, out / "results", args.robot, time.perf_counter() - start)
+    text = report(run, args.seeds, scale, runner, out / "results", time.perf_counter() - start)
     (out / "results.md").write_text(text)
-    json_path = out / "results" / "experiment.json" if args.quick or args.out else RESULTS
+    json_path = (out / "results" / "experiment.json" if args.quick or args.out
+                 else RESULTS if args.scale == "full" else RESULTS_V2)
     json_path.write_text(json.dumps({"scale": scale.__dict__, "seeds": args.seeds, **run}, indent=1) + "\n")
     print(text.split("## Frame strips")[0])
     print(f"wrote {out / 'results.md'} and {json_path}")

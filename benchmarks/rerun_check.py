@@ -1,6 +1,6 @@
 """Rerun check of the simulated benchmark: evaluations remade on this machine beside the committed ones.
 
-Remake some evaluations with the commands of docs/results.md (the data commands, then the `h2r train` and
+Remake some evaluations with the commands of docs/results_v2/results.md (the data commands, then the `h2r train` and
 `h2r eval` lines of the variants to check) into WORK, then
 
     python benchmarks/rerun_check.py --work data/experiment
@@ -29,7 +29,8 @@ def committed_results(path: Path) -> dict:
     data = json.loads(path.read_text())
     out = {key: {v: {int(s): r for s, r in seeds.items()} for v, seeds in data[key].items()}
            for key in ("results", "test_results")}
-    return out | {"controls": data.get("controls", {}), "steps": data["scale"]["steps"]}
+    scale = {k: tuple(v) if isinstance(v, list) else v for k, v in data["scale"].items()}
+    return out | {"controls": data.get("controls", {}), "scale": ex.replace(ex.V2, **scale)}
 
 
 def rerun_results(work: Path, seed: int) -> dict:
@@ -50,7 +51,7 @@ def _means(evaluation: dict, method: str) -> dict:
 def compare(then: dict, now: dict, seed: int) -> dict:
     """Means and claims present in both runs, side by side (claim titles name the committed run's steps)."""
     means, claims = [], []
-    blur = ex.blur_claims(then["steps"])
+    blur = ex.blur_claims(then["scale"])
     for name, prefix, key, _ in SETS:
         for variant in sorted(set(then[key]) & set(now[key])):
             a, b = then[key][variant][seed], now[key][variant][seed]
@@ -76,7 +77,8 @@ def _diff(d: dict) -> str:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--work", type=Path, default=ex.REPO / "data" / "experiment", help="the rerun's work folder")
-    p.add_argument("--committed", type=Path, default=ex.RESULTS, help="the committed experiment.json")
+    p.add_argument("--committed", type=Path, default=ex.RESULTS_V2,
+                   help="the committed experiment.json (default: that of docs/results_v2)")
     p.add_argument("--seed", type=int, default=0, help="training seed of the evaluations (default 0)")
     p.add_argument("-o", "--output", type=Path, default=ex.REPO / "benchmarks" / "results" / "experiment_rerun.json")
     args = p.parse_args()
@@ -85,7 +87,7 @@ def main() -> None:
     result = compare(committed_results(args.committed), rerun_results(args.work, args.seed), args.seed)
     if not result["means"]:
         p.error(f"no evaluation in {args.work} matches one in {args.committed}; remake some with the commands of "
-                "docs/results.md")
+                "docs/results_v2/results.md")
     print(f"{'set':24s} {'variant':24s} {'method':10s} {'PSNR then/now':>16s} {'SSIM then/now':>14s} "
           f"{'moving PSNR then/now':>21s}")
     for row in result["means"]:
