@@ -13,7 +13,7 @@ model:
   max_flow_px: 24.0
   sample_steps: 4
 train:
-  steps: 2000
+  steps: 1600
   batch_size: 4
   lr: 0.001
   warmup_steps: 100
