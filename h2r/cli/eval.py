@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from h2r.cli._common import nonnegative_int, positive_int, progress_bar
+from h2r.cli._common import nonnegative_int, positive_float, positive_int, progress_bar
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -23,6 +23,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    "rendered robot is excluded from the moving-object mask (default: the evaluated clips' own)")
     p.add_argument("--strip", metavar="PNG", help="also write a frame strip of the clip with the most moving-object "
                    "pixels, the first clip when none moves (rows: target, methods, moving-object mask)")
+    p.add_argument("--blur", type=positive_float, nargs="+", default=(), metavar="PX",
+                   help="also score the static frame under Gaussian blurs of these standard deviations [px] "
+                        "(a control for the moving-object metric), as methods 'static blurred PX px'")
     p.add_argument("-o", "--output", required=True, metavar="RESULTS.json", help="results file")
     p.set_defaults(func=run)
 
@@ -54,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
             bar.update(1)
 
         results = evaluate(args.data, args.split, model, args.steps, args.seed, load_lpips(), on_clip,
-                           args.mask_data)
+                           args.mask_data, tuple(args.blur))
     if shown:
         with atomic_file(args.strip, ".png") as tmp:
             cv2.imwrite(str(tmp), shown.pop("rows")[..., ::-1])
@@ -63,6 +66,6 @@ def run(args: argparse.Namespace) -> int:
     save_json(args.output, results)
     for method, scores in results["methods"].items():
         means = "  ".join(f"{k} {v:.4g}" if v is not None else f"{k} -" for k, v in scores["mean"].items())
-        print(f"{method:10s} {means}")
+        print(f"{method:22s} {means}")
     print(f"{results['lpips']}; wrote {args.output}")
     return 0

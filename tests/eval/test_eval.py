@@ -13,7 +13,7 @@ from synthetic import push_clip, write_clips
 from h2r.cli import main
 from worldmodel.checkpoint import build_model, save_checkpoint
 from worldmodel.config import TinyModelConfig, TrainConfig
-from worldmodel.data import save_clip
+from worldmodel.data import load_clip, save_clip
 from worldmodel.errors import WorldModelError
 from worldmodel.evaluate import baselines, blurred, evaluate, frame_strip
 from worldmodel.metrics import PSNR_CAP_DB, clip_moving_mask, psnr
@@ -157,3 +157,15 @@ def test_mask_data_takes_the_robot_from_other_clips(tmp_path):
     assert evaluate(tmp_path / "raw", "heldout", mask_dir=tmp_path / "logged")["moving_fraction"] == own
     with pytest.raises(WorldModelError, match="no such clip"):
         evaluate(tmp_path / "logged", "heldout", mask_dir=tmp_path / "elsewhere")
+
+
+def test_blur_controls_are_scored_beside_the_baselines(tmp_path):
+    write_clips(tmp_path / "clips", FRAMES, H, W, rows=[2, 4], speeds=[2.0, 3.0], heldout=2)
+    out = tmp_path / "r.json"
+    assert main(["eval", "--baselines-only", "--data", str(tmp_path / "clips"), "--blur", "1", "2.5",
+                 "-o", str(out)]) == 0
+    methods = json.loads(out.read_text())["methods"]
+    assert {"static", "composite", "static blurred 1 px", "static blurred 2.5 px"} <= set(methods)
+    clip = load_clip(tmp_path / "clips" / "clip_000.npz")
+    expected = psnr(blurred(clip["static_rgb"], 2.5), clip["video"])
+    assert methods["static blurred 2.5 px"]["clips"]["clip_000"]["psnr"] == pytest.approx(expected)
