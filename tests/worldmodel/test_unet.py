@@ -113,3 +113,15 @@ def test_samples_reconstruct_the_clips_and_move_the_pushed_object(trained):
     assert moved.sum() > 50
     video = generate(model, {k: push[k] for k in STREAMS}, steps=4, seed=0)
     assert psnr(video, push["video"], moved) > psnr(push["static_rgb"], push["video"], moved) + 15.0
+
+
+def test_the_committed_unet_recipe_is_valid():
+    from pathlib import Path
+
+    from worldmodel.config import load_run_config
+    from worldmodel.train import _check_crop
+
+    recipe = load_run_config(str(Path(__file__).resolve().parents[2] / "examples" / "unet_model.yaml"))
+    assert recipe.model.backbone == "unet" and (recipe.model.height, recipe.model.width) == (128, 224)
+    _check_crop(recipe.model, recipe.train.crop_hw)  # the crops fit the frame and the levels
+    assert default_steps(build_model(recipe.model)) == recipe.model.sample_steps <= 8

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Train the U-Net candidate for the default world model, from scratch, resumably, into WORK_DIR/run:
+# simulated table-top episodes of four embodiments (panda_inspire, panda_allegro, panda_gripper,
+# xarm7_inspire; ur5_inspire is kept out to test transfer) at 128x224 -> nominal-trajectory training
+# clips of 17 frames -> the U-Net of examples/unet_model.yaml (42 min of training on this 2-core CPU).
+#   examples/train_unet_model.sh [WORK_DIR]      (then: h2r convert CLIP --model WORK_DIR/run ...)
+# Rerun the same command after an interruption: finished data stages are skipped and training resumes
+# from its last checkpoint (every 100 steps).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+work="${1:-data/unet_model}"
+export MUJOCO_GL="${MUJOCO_GL:-egl}"
+h2r=".venv/bin/h2r"
+robots="panda_inspire,panda_allegro,panda_gripper,xarm7_inspire"
+
+# data stages are skipped when a rerun finds their finished output (their folders appear only when complete)
+[ -f "$work/episodes/episodes.json" ] ||
+  "$h2r" simdata -o "$work/episodes" --episodes 64 --robot "$robots" --size 128x224 --frames 96 --seed 11 --workers 2
+[ -f "$work/clips/summary.json" ] ||
+  "$h2r" prepare "$work/episodes" -o "$work/clips" --frames 17 --size 128x224 --signal nominal --heldout 0.1
+steps=$(grep -E '^  steps:' examples/unet_model.yaml | awk '{print $2}')
+trained=$(.venv/bin/python -c "import json,sys; print(json.load(open(sys.argv[1]))['step'])" \
+  "$work/run/checkpoint/config.json" 2>/dev/null || echo 0)
+if [ "$trained" -eq 0 ]; then
+  "$h2r" train --data "$work/clips" --config examples/unet_model.yaml --threads 2 -o "$work/run"
+elif [ "$trained" -lt "$steps" ]; then
+  "$h2r" train --data "$work/clips" --config examples/unet_model.yaml --threads 2 -o "$work/run" --resume
+fi
+"$h2r" eval --model "$work/run" --data "$work/clips" --blur 0.5 1 2 -o "$work/eval.json"
+echo "model written to $work/run/checkpoint (held-out scores: $work/eval.json)"
