@@ -70,6 +70,13 @@ def load_clip(path: str | os.PathLike) -> dict[str, np.ndarray]:
         raise WorldModelError(f"{path}: not a readable clip .npz ({exc})") from None
 
 
+def pad_state(state: np.ndarray, dim: int) -> np.ndarray:
+    """(T, D <= dim) -> (T, dim) float32, zero-padded: the state of an embodiment with fewer hand joints."""
+    padded = np.zeros((len(state), dim), np.float32)
+    padded[:, :np.shape(state)[1]] = state
+    return padded
+
+
 def to_unit_range(frames: np.ndarray) -> torch.Tensor:
     """(T, H, W, 3) uint8 -> (3, T, H, W) float32 in [-1, 1]."""
     return torch.from_numpy(np.ascontiguousarray(frames)).permute(3, 0, 1, 2).float().div(127.5).sub(1.0)
@@ -127,9 +134,8 @@ class ClipDataset(Dataset):
             raise WorldModelError(f"{self.paths[index]}: video shape {clip['video'].shape} differs from "
                                   f"{self.shape} of the first clip; prepare all clips at one size")
         streams = torch.cat([to_unit_range(clip[name]) for name in self.layout.required], dim=0)
-        state = np.zeros((len(clip["state"]), self.state_dim), np.float32)
-        state[:, :clip["state"].shape[1]] = clip["state"]
-        item = {"video": to_unit_range(clip["video"]), "streams": streams, "state": torch.from_numpy(state)}
+        item = {"video": to_unit_range(clip["video"]), "streams": streams,
+                "state": torch.from_numpy(pad_state(clip["state"], self.state_dim))}
         if self.moving or self.focus:
             moving = clip_moving_mask(clip)
             if self.moving:

@@ -9,7 +9,7 @@ import torch
 from torch import nn
 
 from worldmodel.config import resolution_shift
-from worldmodel.data import to_uint8, to_unit_range
+from worldmodel.data import pad_state, to_uint8, to_unit_range
 from worldmodel.errors import WorldModelError
 from worldmodel.flow import euler_sample, sampling_sigmas
 from worldmodel.layouts import check_streams
@@ -118,6 +118,4 @@ def _state_tensor(model: nn.Module, state: np.ndarray | None, frames: int) -> to
     if state is None or np.ndim(state) != 2 or len(state) != frames or np.shape(state)[1] > dim:
         raise WorldModelError(f"layout {model.layout.name!r} needs a ({frames}, D <= {dim}) state array, "
                               f"got {None if state is None else np.shape(state)}")
-    padded = np.zeros((frames, dim), np.float32)  # narrower states (fewer hand joints) are zero-padded, as in training
-    padded[:, :np.shape(state)[1]] = state
-    return torch.as_tensor(padded)[None]
+    return torch.as_tensor(pad_state(state, dim))[None]  # as in training
