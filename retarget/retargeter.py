@@ -17,7 +17,7 @@ from retarget.placement import UP_CAM, Workspace, arm_workspace, candidate_base_
 from retarget.report import Reporter
 from retarget.spec import SIDES, RetargetConfig, RetargetSpec
 from retarget.targets import hand_targets
-from retarget.trajectory import TrajectorySolver
+from retarget.trajectory import SOLVED, TrajectorySolver
 
 MODES = ("trajectory", "per-frame")
 PLACEMENT_FRAMES = 9  # frames of a clip tried with each candidate base pose
@@ -112,7 +112,7 @@ class Retargeter:
         ipopt = None
         if mode == "trajectory":
             q, ipopt = self.trajectory.solve(targets, fps, q)
-            if ipopt["status"] not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
+            if ipopt["status"] not in SOLVED:
                 warnings.append(f"IPOPT did not converge ({ipopt['status']}); the result may be less smooth or accurate")
         report = self.reporter.report(q, targets, fps, mode, time.perf_counter() - start, warnings, unreachable)
         report["ipopt"] = ipopt

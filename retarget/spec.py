@@ -15,6 +15,7 @@ from retarget.errors import RetargetError
 
 SIDES = ("right", "left")
 THUMB_TIP = 4
+SEAM_FRAMES = 2  # frames of the kept solution each later window starts from (fixed): q and velocity carry over
 
 
 def _vector(values, n: int, name: str) -> np.ndarray:
@@ -96,6 +97,8 @@ class RetargetConfig:
     velocity_limits: bool = True  # enforce |dq| <= v_max / fps between frames as hard constraints
     max_iterations: int = 100  # IPOPT iterations (trajectory) / Gauss–Newton iterations per frame
     tolerance: float = 1e-6  # IPOPT tolerance; relative cost decrease that ends a per-frame solve
+    window_frames: int = 240  # trajectory mode: longer clips are solved in windows of this many frames...
+    window_overlap: int = 60  # ... each solved this many frames past the part it keeps (lookahead)
 
     def __post_init__(self) -> None:
         weights = ("wrist_position", "wrist_rotation", "fingertip", "intermediate", "pinch",
@@ -109,3 +112,6 @@ class RetargetConfig:
             raise RetargetError("RetargetConfig.hand_scale must be positive")
         if self.max_iterations < 1:
             raise RetargetError("RetargetConfig.max_iterations must be >= 1")
+        if self.window_overlap < 0 or self.window_frames < self.window_overlap + SEAM_FRAMES + 1:
+            raise RetargetError(f"RetargetConfig needs window_overlap >= 0 and window_frames >= window_overlap + "
+                                f"{SEAM_FRAMES + 1}, got {self.window_frames} and {self.window_overlap}")

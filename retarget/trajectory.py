@@ -17,7 +17,10 @@ import scipy.sparse.linalg as spla
 
 from retarget.objective import FrameObjective
 from retarget.per_frame import PerFrameSolver
+from retarget.spec import SEAM_FRAMES
 from retarget.targets import HandTargets
+
+SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
 def feasible(q: np.ndarray, lower: np.ndarray, upper: np.ndarray, step: np.ndarray) -> np.ndarray:
@@ -84,11 +87,11 @@ class TrajectorySolver:
         smooth = self.objective.config.acceleration * float(np.sum((D @ q) ** 2))
         return sum(e[0] for e in evaluations) + smooth, [e[1] for e in evaluations], [e[2] for e in evaluations]
 
-    def presmooth(self, q: np.ndarray, params: np.ndarray, iterations: int = 3) -> np.ndarray:
+    def presmooth(self, q: np.ndarray, params: np.ndarray, iterations: int = 3, fixed: int = 0) -> np.ndarray:
         """A few whole-trajectory Levenberg–Marquardt steps (sparse, within joint limits) before IPOPT.
 
         The per-frame solution follows the noise; these steps bring in the smoothness term cheaply, so
-        IPOPT starts near its optimum.
+        IPOPT starts near its optimum. The first ``fixed`` frames stay where they are.
         """
         spec, cfg = self.objective.spec, self.objective.config
         T, nq = q.shape
@@ -99,7 +102,9 @@ class TrajectorySolver:
         for _ in range(iterations):
             H = sp.block_diag([J.T @ J for J in Js]) + H_smooth
             g = np.concatenate([J.T @ r for J, r in zip(Js, rs)]) + H_smooth @ q.ravel()
-            step = spla.spsolve((H + damping * sp.diags(H.diagonal() + 1e-9)).tocsc(), -g).reshape(T, nq)
+            free = slice(fixed * nq, None)
+            A = (H + damping * sp.diags(H.diagonal() + 1e-9)).tocsc()[free, free]
+            step = np.concatenate([np.zeros(fixed * nq), spla.spsolve(A, -g[free])]).reshape(T, nq)
             candidate = np.clip(q + step, spec.q_lower, spec.q_upper)
             new_cost, new_rs, new_Js = self._objective(candidate, params, D)
             if new_cost < cost:
@@ -109,18 +114,63 @@ class TrajectorySolver:
         return q
 
     def solve(self, targets: HandTargets, fps: float, q_init: np.ndarray) -> tuple[np.ndarray, dict]:
-        """``(q (T, nq), {"status", "iterations"} of IPOPT)`` starting from ``q_init (T, nq)``."""
+        """``(q (T, nq), {"status", "iterations", "windows"} of IPOPT)`` starting from ``q_init (T, nq)``.
+
+        A clip longer than ``config.window_frames`` is solved window by window (`windows`): memory stays
+        bounded by one window's problem.
+        """
         spec, cfg = self.objective.spec, self.objective.config
         T, nq = targets.num_frames, spec.nq
-        params = self.objective.params(targets)
+        params = self.objective.params(targets)  # (num_params, T)
         step = spec.v_max / fps if cfg.velocity_limits else np.full(nq, np.inf)
-        solver = self._solver(T)
-        result = solver(x0=self.presmooth(q_init, params).ravel(), p=params.T.ravel(),
-                        lbx=np.tile(spec.q_lower, T), ubx=np.tile(spec.q_upper, T),
-                        lbg=-np.tile(step, T - 1), ubg=np.tile(step, T - 1))
+        q = np.array(q_init, dtype=float)
+        statuses, iterations = [], 0
+        for start, stop, fixed in windows(T, cfg.window_frames, cfg.window_overlap):
+            q_window, status, iters = self._solve_window(params[:, start:stop], step, q[start:stop], fixed)
+            # Kept frames (within the hard limits, as the next window holds some), and the next one's warm start.
+            q[start + fixed:stop] = feasible(q_window, spec.q_lower, spec.q_upper, step)[fixed:]
+            statuses.append(status)
+            iterations += iters
+        unsolved = [s for s in statuses if s not in SOLVED]
+        status = unsolved[0] if unsolved else statuses[-1]
+        if len(statuses) > 1 and unsolved:
+            status = f"{status} ({len(unsolved)} of {len(statuses)} windows)"
+        return feasible(q, spec.q_lower, spec.q_upper, step), {"status": status, "iterations": iterations,
+                                                               "windows": len(statuses)}
+
+    def _solve_window(self, params: np.ndarray, step: np.ndarray, q_init: np.ndarray, fixed: int
+                      ) -> tuple[np.ndarray, str, int]:
+        """IPOPT on frames ``params (num_params, W)`` from ``q_init (W, nq)``, its first ``fixed`` frames held."""
+        spec = self.objective.spec
+        W, nq = q_init.shape
+        lower, upper = np.tile(spec.q_lower, (W, 1)), np.tile(spec.q_upper, (W, 1))
+        lower[:fixed] = upper[:fixed] = q_init[:fixed]
+        x0 = self.presmooth(q_init, params, fixed=fixed)
+        solver = self._solver(W)
+        result = solver(x0=x0.ravel(), p=params.T.ravel(), lbx=lower.ravel(), ubx=upper.ravel(),
+                        lbg=-np.tile(step, W - 1), ubg=np.tile(step, W - 1))
         stats = solver.stats()
         status = stats["return_status"]
-        q = np.array(result["x"]).reshape(T, nq)
+        q = np.array(result["x"]).reshape(W, nq)
         if not np.isfinite(q).all():
             q, status = q_init, f"{status} (kept the per-frame solution)"
-        return feasible(q, spec.q_lower, spec.q_upper, step), {"status": status, "iterations": int(stats["iter_count"])}
+        return q, status, int(stats["iter_count"])
+
+
+def windows(num_frames: int, window_frames: int, overlap: int) -> list[tuple[int, int, int]]:
+    """``(start, stop, fixed)`` of each window of a clip, in solving order.
+
+    Each window spans ``[start, stop)``, at most ``window_frames`` long; its first ``fixed`` frames are the
+    solution kept so far (``SEAM_FRAMES`` of them, more in a last window moved back to full length), held
+    so that position and velocity carry over the seam; the next one starts ``overlap`` frames short of its
+    end, so every frame kept was solved with that many frames of lookahead (a last window keeps all).
+    """
+    if num_frames <= window_frames:
+        return [(0, num_frames, 0)]
+    out, done = [], 0
+    while done < num_frames:
+        start = max(0, min(done - SEAM_FRAMES, num_frames - window_frames))
+        stop = start + window_frames
+        out.append((start, stop, done - start))
+        done = num_frames if stop == num_frames else stop - overlap
+    return out
