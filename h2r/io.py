@@ -140,17 +140,71 @@ NPZ_COMPRESSLEVEL = 1  # zlib level: several times faster than numpy's default 6
 
 def save_npz(path: str | os.PathLike, arrays: Mapping[str, Any], compressed: bool = True) -> None:
     """Write an ``.npz`` (readable by ``np.load``) atomically: temporary file in the same folder, then rename."""
-    path = Path(path)
-    tmp = _temp_sibling(path, ".npz")
-    try:
+    with NpzWriter(path, compressed) as npz:
+        for key, value in arrays.items():
+            npz.add(key, value)
+
+
+class NpzWriter:
+    """An ``.npz`` written array by array, an array also chunk by chunk along its first axis (`begin`, `append`),
+    so that it need not be held whole; atomic like `save_npz` (used as a context manager: renamed into place on
+    success, removed on error). Its arrays read back as `save_npz` writes them."""
+
+    def __init__(self, path: str | os.PathLike, compressed: bool = True):
+        self.path = Path(path)
+        self._tmp = _temp_sibling(self.path, ".npz")
         mode = zipfile.ZIP_DEFLATED if compressed else zipfile.ZIP_STORED
-        with zipfile.ZipFile(tmp, "w", mode, compresslevel=NPZ_COMPRESSLEVEL if compressed else None) as archive:
-            for key, value in arrays.items():
-                with archive.open(f"{key}.npy", "w", force_zip64=True) as member:
-                    np.lib.format.write_array(member, np.asarray(value), allow_pickle=False)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+        self._zip = zipfile.ZipFile(self._tmp, "w", mode, compresslevel=NPZ_COMPRESSLEVEL if compressed else None)
+        self._member: Any = None
+        self._rows_left = 0
+        self._row: tuple[tuple[int, ...], np.dtype] | None = None
+
+    def add(self, key: str, value: Any) -> None:
+        """Write a whole array."""
+        self._end()
+        with self._zip.open(f"{key}.npy", "w", force_zip64=True) as member:
+            np.lib.format.write_array(member, np.asarray(value), allow_pickle=False)
+
+    def begin(self, key: str, shape: tuple[int, ...], dtype: Any) -> None:
+        """Start array ``key`` of ``shape``; its rows follow through `append`."""
+        self._end()
+        dtype = np.dtype(dtype)
+        self._member = self._zip.open(f"{key}.npy", "w", force_zip64=True)
+        header = {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False, "shape": tuple(shape)}
+        np.lib.format.write_array_header_1_0(self._member, header)
+        self._rows_left, self._row = shape[0], (tuple(shape[1:]), dtype)
+
+    def append(self, rows: np.ndarray) -> None:
+        """Write the next rows ``(n, *shape[1:])`` of the array begun last."""
+        assert self._member is not None and self._row is not None, "begin an array first"
+        rows = np.asarray(rows)
+        if rows.shape[1:] != self._row[0] or rows.dtype != self._row[1] or len(rows) > self._rows_left:
+            raise ValueError(f"{self.path}: rows {rows.shape} {rows.dtype} do not continue the array "
+                             f"({self._rows_left} more rows of {self._row[0]} {self._row[1]})")
+        self._member.write(np.ascontiguousarray(rows).tobytes())
+        self._rows_left -= len(rows)
+
+    def _end(self) -> None:
+        if self._member is not None:
+            if self._rows_left:
+                raise ValueError(f"{self.path}: {self._rows_left} rows of the last array were not written")
+            self._member.close()
+            self._member = None
+
+    def __enter__(self) -> NpzWriter:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        try:
+            if exc_type is None:
+                self._end()
+            elif self._member is not None:
+                self._member.close()  # the file is removed below
+            self._zip.close()
+            if exc_type is None:
+                os.replace(self._tmp, self.path)
+        finally:
+            self._tmp.unlink(missing_ok=True)
 
 
 def save_json(path: str | os.PathLike, obj: Any) -> None:

@@ -17,25 +17,40 @@ from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsBundle
 from h2r.images import resize_frames
 from h2r.pipeline import composite_video
-from h2r.static_context import clip_camera, is_moving
-from render.hand_mask import hand_mask_from_keypoints
+from h2r.static_context import chunks, clip_frames, is_moving
 from render.static import OpenCVInpainter, dilate
 
 HAND_DILATE_PX = 4  # as the clean plate grows the hand mask
 
 
-def hand_free_frames(clip: HandClip, bundle: StreamsBundle) -> tuple[np.ndarray, np.ndarray]:
+def uncovered(clip: HandClip, size: tuple[int, int]) -> np.ndarray:
+    """``(H, W)`` bool at ``size``: pixels a fixed camera sees without the (grown) hand in some frame."""
+    seen = np.zeros(size, bool)
+    for frames in chunks(clip.num_frames):
+        seen |= (~dilate(clip_frames(clip, size, frames)[1], HAND_DILATE_PX)).any(axis=0)
+    return seen
+
+
+def hand_free_frames(clip: HandClip, bundle: StreamsBundle, frames: slice | None = None,
+                     uncovered_px: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The human video without the hand at the bundle's size: ``rgb (T, H, W, 3)`` uint8, ``depth_m (T, H, W)``
-    float32 (0 = unknown)."""
+    float32 (0 = unknown).
+
+    ``frames``: the clip's frames that ``bundle`` holds (default all); ``uncovered_px``: `uncovered` of a fixed
+    camera's clip, when already known.
+    """
     T, H, W = bundle.robot_depth.shape
-    hand = clip.hand_mask if clip.hand_mask is not None else hand_mask_from_keypoints(clip.keypoints, clip_camera(clip))
-    hand = dilate(resize_frames(hand.astype(np.uint8), H, W, mode="nearest").astype(bool), HAND_DILATE_PX)
-    rgb = resize_frames(clip.rgb, H, W).copy()
-    depth = (np.zeros((T, H, W), np.float32) if clip.depth is None
-             else resize_frames(clip.depth, H, W, mode="nearest").astype(np.float32))
+    frames = frames or slice(0, clip.num_frames)
+    rgb, hand, depth = clip_frames(clip, (H, W), frames)
+    hand = dilate(hand, HAND_DILATE_PX)
+    rgb = rgb.copy()
+    depth = np.zeros((T, H, W), np.float32) if depth is None else depth.astype(np.float32)
     static_rgb = np.broadcast_to(bundle.static_rgb, rgb.shape)
     static_depth = np.broadcast_to(bundle.scene_depth, depth.shape)
-    known = static_depth > 0 if is_moving(clip.T_world_cam) else np.broadcast_to((~hand).any(axis=0), hand.shape)
+    if is_moving(clip.T_world_cam):
+        known = static_depth > 0
+    else:
+        known = np.broadcast_to(uncovered(clip, (H, W)) if uncovered_px is None else uncovered_px, hand.shape)
     from_static = hand & known
     rgb[from_static], depth[from_static] = static_rgb[from_static], static_depth[from_static]
     inpaint = OpenCVInpainter()
@@ -46,7 +61,9 @@ def hand_free_frames(clip: HandClip, bundle: StreamsBundle) -> tuple[np.ndarray,
     return rgb, depth
 
 
-def overlay_video(clip: HandClip, bundle: StreamsBundle) -> np.ndarray:
-    """(T, H, W, 3) uint8: the rendered robot over the hand-free human video (module docstring)."""
-    rgb, depth = hand_free_frames(clip, bundle)
+def overlay_video(clip: HandClip, bundle: StreamsBundle, frames: slice | None = None,
+                  uncovered_px: np.ndarray | None = None) -> np.ndarray:
+    """(T, H, W, 3) uint8: the rendered robot over the hand-free human video (module docstring); ``frames`` and
+    ``uncovered_px`` as in `hand_free_frames`."""
+    rgb, depth = hand_free_frames(clip, bundle, frames, uncovered_px)
     return composite_video(dataclasses.replace(bundle, static_rgb=rgb, scene_depth=depth))

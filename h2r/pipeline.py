@@ -13,12 +13,12 @@ into place), so a failure in a late stage leaves no partial output behind.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import os
 import time
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,12 +28,12 @@ import numpy as np
 from h2r import __version__
 from h2r.errors import H2RError
 from h2r.formats.hand_clip import HandClip, require_scene_images
-from h2r.formats.streams import StreamsBundle, save_streams
+from h2r.formats.streams import StreamsBundle, StreamsWriter, load_streams
 from h2r.formats.trajectory import Trajectory, save_trajectory
-from h2r.formats.video import even_size, write_mp4
+from h2r.formats.video import Mp4Writer, even_size, write_mp4
 from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
-from h2r.render_bundle import render_bundle
+from h2r.render_bundle import BundleRenderer, render_bundle
 from h2r.robots import DEFAULT_ROBOT, load_robot
 from render import Camera
 
@@ -213,9 +213,8 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
     """Run the whole pipeline on one input and write every output into ``out_dir``; returns the report.
 
     ``sampler`` runs the world model (default: loaded in this process; batch conversion passes one
-    that a shared model serves)."""
-    from h2r.overlay import overlay_video
-
+    that a shared model serves). The streams and videos are written chunk by chunk as they are rendered, so
+    memory does not grow with the clip's length (the world model, when run, samples the whole clip)."""
     timings: dict[str, float] = {}
     warnings: list[str] = []
 
@@ -231,9 +230,7 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
         if model_path is None:
             warnings.append("no world-model checkpoint ships with this checkout and --model was not given: "
                             "stopped after the streams (robot_video.mp4 not written)")
-    # Outputs are written by threads while later stages run (encoding and compression release the GIL);
-    # leaving the pool waits for them, inside the temporary folder, and re-raises their errors below.
-    with atomic_dir(out_dir, overwrite=overwrite) as tmp, ThreadPoolExecutor(max_workers=3) as writer:
+    with atomic_dir(out_dir, overwrite=overwrite) as tmp:
         progress("load", None)
         fmt, clip = timed("load", load_input, input_path, **loader_options)
         require_scene_images(clip)
@@ -246,32 +243,60 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
             trajectory, nominal_report = timed("nominalize", nominalize_stage, trajectory)
         save_trajectory(tmp / "trajectory.npz", trajectory)
         progress("render", clip.num_frames)
-        bundle = timed("render", render_stage, trajectory, clip, cfg.size, lambda n: progress("render", -n))
-        writes = [writer.submit(save_streams, tmp / "streams", bundle, overwrite=True)]
-        composite = composite_video(bundle)
-        writes.append(writer.submit(write_mp4, tmp / "composite.mp4", _display_size(composite), trajectory.fps))
-        progress("overlay", None)
-        overlay = timed("overlay", overlay_video, clip, bundle)
-        writes.append(writer.submit(write_mp4, tmp / "overlay.mp4", _display_size(overlay), trajectory.fps))
-        panels = [clip.rgb if clip.rgb is not None else bundle.static_rgb, bundle.robot_rgb, composite]
+        render_report = _render_outputs(tmp, clip, trajectory, cfg.size, timings, model_path is None,
+                                        lambda n: progress("render", -n))
         generation = None
         if model_path is not None:
             progress("generate", None)
+            bundle = load_streams(tmp / "streams")  # the world model samples the whole clip at once
             video, generation = timed("generate", generate_stage, bundle, trajectory, clip, model_path, cfg.steps,
                                       cfg.seed, sampler)
-            writes.append(writer.submit(write_mp4, tmp / "robot_video.mp4", _display_size(video), trajectory.fps))
-            panels.append(video)
-        writes.append(writer.submit(write_mp4, tmp / "preview.mp4", preview_frames(panels), trajectory.fps))
-        for write in writes:
-            write.result()
+            write_mp4(tmp / "robot_video.mp4", _display_size(video), trajectory.fps)
+            write_mp4(tmp / "preview.mp4", preview_frames([clip.rgb, bundle.robot_rgb, composite_video(bundle), video]),
+                      trajectory.fps)
         report = {
             "h2r_version": __version__, "input": str(input_path), "input_format": fmt, "robot": trajectory.robot,
-            "frames": clip.num_frames, "fps": clip.fps, "image_size": list(bundle.robot_rgb.shape[1:3]),
-            "retarget": retarget_report, "nominalize": nominal_report,
-            "render": {"robot_pixels_mean": float((bundle.robot_seg >= 0).mean()),
-                       "eef_pixels_mean": float((bundle.eef_depth > 0).mean())},
+            "frames": clip.num_frames, "fps": clip.fps, "image_size": render_report.pop("image_size"),
+            "retarget": retarget_report, "nominalize": nominal_report, "render": render_report,
             "generate": generation, "timings_s": timings, "warnings": warnings,
             "outputs": sorted(p.name for p in tmp.iterdir()) + (["report.json"]),
         }
         save_json(tmp / "report.json", report)
     return report
+
+
+def _render_outputs(out: Path, clip: HandClip, trajectory: Trajectory, size: tuple[int, int] | None,
+                    timings: dict[str, float], with_preview: bool, on_frames: Callable[[int], None]) -> dict[str, Any]:
+    """Render the streams chunk by chunk into ``out/streams``, ``composite.mp4``, ``overlay.mp4`` and (``with_preview``)
+    ``preview.mp4``, holding one chunk's frames at a time; returns the render report. Adds the render and overlay
+    timings to ``timings``."""
+    from h2r.overlay import overlay_video
+    from h2r.static_context import chunks
+
+    start, overlay_s = time.perf_counter(), 0.0
+    renderer = BundleRenderer(trajectory, clip, size)
+    uncovered_px = None if renderer.static.plate is None else ~renderer.static.plate.inpainted
+    T, (H, W), fps = clip.num_frames, renderer.camera.size, trajectory.fps
+    robot_px = eef_px = 0
+    with contextlib.ExitStack() as outputs:
+        streams = outputs.enter_context(StreamsWriter(out / "streams", T, (H, W), T if renderer.moving else 1,
+                                                      renderer.meta, overwrite=True))
+        composite_mp4 = outputs.enter_context(Mp4Writer(out / "composite.mp4", fps))
+        overlay_mp4 = outputs.enter_context(Mp4Writer(out / "overlay.mp4", fps))
+        preview_mp4 = outputs.enter_context(Mp4Writer(out / "preview.mp4", fps)) if with_preview else None
+        for frames in chunks(T):
+            part = renderer.render(frames)
+            streams.append(part)
+            composite = composite_video(part)
+            composite_mp4.append(_display_size(composite))
+            overlay_start = time.perf_counter()
+            overlay_mp4.append(_display_size(overlay_video(clip, part, frames, uncovered_px)))
+            overlay_s += time.perf_counter() - overlay_start
+            if preview_mp4 is not None:
+                preview_mp4.append(preview_frames([np.asarray(clip.rgb[frames]), part.robot_rgb, composite]))
+            robot_px += int((part.robot_seg >= 0).sum())
+            eef_px += int((part.eef_depth > 0).sum())
+            on_frames(part.num_frames)
+    timings["render"] = round(time.perf_counter() - start - overlay_s, 3)
+    timings["overlay"] = round(overlay_s, 3)
+    return {"image_size": [H, W], "robot_pixels_mean": robot_px / (T * H * W), "eef_pixels_mean": eef_px / (T * H * W)}

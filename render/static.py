@@ -105,13 +105,45 @@ def clean_plate(rgb: np.ndarray, hand_mask: np.ndarray, depth_m: np.ndarray | No
         raise RenderError(f"hand_mask must be (T, H, W) = {rgb.shape[:3]} like rgb, got {hand_mask.shape}")
     if depth_m is not None and np.shape(depth_m) != rgb.shape[:3]:
         raise RenderError(f"depth must be (T, H, W) = {rgb.shape[:3]} like rgb, got {np.shape(depth_m)}")
-    inpainter = inpainter or OpenCVInpainter()
-    free = ~dilate(hand_mask, dilate_px)
-    plate, seen = _earliest(rgb, free)
-    plate = inpainter(plate, ~seen)
-    depth_plate = None
-    if depth_m is not None:
-        depth = np.nan_to_num(np.asarray(depth_m, dtype=np.float32), nan=0.0)
-        depth_plate, depth_seen = _earliest(depth, free & (depth > 0))
-        depth_plate = inpainter(depth_plate, ~depth_seen)
-    return CleanPlate(plate, depth_plate, ~seen)
+    builder = PlateBuilder(dilate_px, inpainter)
+    builder.add(rgb, hand_mask, depth_m)
+    return builder.plate()
+
+
+class PlateBuilder:
+    """`clean_plate` over a clip fed in chunks of frames (`add`), holding one frame's plate: the same result."""
+
+    def __init__(self, dilate_px: int = 4, inpainter: Inpainter | None = None):
+        self.dilate_px, self.inpainter = dilate_px, inpainter or OpenCVInpainter()
+        self._rgb: tuple[np.ndarray, np.ndarray] | None = None  # plate so far, and where it is seen
+        self._depth: tuple[np.ndarray, np.ndarray] | None = None
+
+    def add(self, rgb: np.ndarray, hand_mask: np.ndarray, depth_m: np.ndarray | None = None) -> None:
+        """The next frames: ``rgb (n, H, W, 3)`` uint8, ``hand_mask (n, H, W)`` bool, ``depth_m (n, H, W)``."""
+        free = ~dilate(np.asarray(hand_mask, dtype=bool), self.dilate_px)
+        self._rgb = _first_seen(self._rgb, np.asarray(rgb), free)
+        if depth_m is not None:
+            depth = np.nan_to_num(np.asarray(depth_m, dtype=np.float32), nan=0.0)
+            self._depth = _first_seen(self._depth, depth, free & (depth > 0))
+
+    def plate(self) -> CleanPlate:
+        """The plate of every frame added, pixels never seen inpainted."""
+        if self._rgb is None:
+            raise RenderError("no frames were added to the clean plate")
+        plate, seen = self._rgb
+        depth_plate = None if self._depth is None else self.inpainter(self._depth[0], ~self._depth[1])
+        return CleanPlate(self.inpainter(plate, ~seen), depth_plate, ~seen)
+
+
+def _first_seen(so_far: tuple[np.ndarray, np.ndarray] | None, frames: np.ndarray, usable: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """``(value, seen)`` per pixel at its first usable frame: ``so_far``'s where seen, else these frames'."""
+    value, seen = _earliest(frames, usable)
+    if so_far is None:
+        return value, seen
+    old_value, old_seen = so_far
+    return np.where(_expand(old_seen, value), old_value, value), old_seen | seen
+
+
+def _expand(mask: np.ndarray, like: np.ndarray) -> np.ndarray:
+    return mask.reshape(mask.shape + (1,) * (like.ndim - mask.ndim))

@@ -18,6 +18,7 @@ Each array file is a compressed npz holding one array under its stream name.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,8 +28,8 @@ import cv2
 import numpy as np
 
 from h2r.errors import H2RError
-from h2r.formats.video import even_size, write_mp4
-from h2r.io import atomic_dir, load_json, load_npz, save_json, save_npz
+from h2r.formats.video import Mp4Writer, even_size
+from h2r.io import NpzWriter, atomic_dir, load_json, load_npz, save_json
 from render.depth import FAR_M, NEAR_M, encode_depth
 
 STREAMS = {"static_rgb": np.uint8, "scene_depth": np.float32, "robot_rgb": np.uint8, "robot_depth": np.float32,
@@ -80,19 +81,60 @@ def check_output(path: str | os.PathLike, overwrite: bool) -> None:
 def save_streams(path: str | os.PathLike, bundle: StreamsBundle, overwrite: bool = False,
                  preview_fps: float | None = None) -> Path:
     """Write ``bundle`` as a streams directory at ``path`` (atomically; nothing half written)."""
-    path = Path(path)
-    static_rgb, scene_depth = _single_frame(np.asarray(bundle.static_rgb)), _single_frame(np.asarray(bundle.scene_depth))
-    arrays = {name: np.asarray(getattr(bundle, name)) for name in STREAMS}
-    arrays.update(static_rgb=static_rgb, scene_depth=scene_depth)
-    meta = {**bundle.meta, "num_frames": bundle.num_frames, "image_size": list(bundle.robot_depth.shape[1:]),
-            "static_frames": int(min(len(static_rgb), len(scene_depth))),
-            "depth_encoding": {"near_m": NEAR_M, "far_m": FAR_M}}
-    with atomic_dir(path, overwrite=overwrite) as tmp:
-        for name, value in arrays.items():
-            save_npz(tmp / f"{name}.npz", {name: value})
-        save_json(tmp / "meta.json", meta)
-        write_preview(tmp / "preview.mp4", bundle, fps=preview_fps or float(bundle.meta.get("fps", 16.0)))
-    return path
+    static_frames = min(len(_single_frame(np.asarray(bundle.static_rgb))),
+                        len(_single_frame(np.asarray(bundle.scene_depth))))
+    with StreamsWriter(path, bundle.num_frames, bundle.robot_depth.shape[1:], static_frames, bundle.meta, overwrite,
+                       preview_fps) as writer:
+        writer.append(bundle)
+    return Path(path)
+
+
+class StreamsWriter:
+    """A streams directory written chunk by chunk: `append` bundles of consecutive frames (a fixed camera's
+    ``static_frames`` = 1: its static streams are taken from the first). Written as `save_streams` writes it,
+    atomically (a context manager: the directory appears only if the block succeeds)."""
+
+    def __init__(self, path: str | os.PathLike, num_frames: int, image_size: tuple[int, int], static_frames: int,
+                 meta: dict[str, Any], overwrite: bool = False, preview_fps: float | None = None):
+        H, W = image_size
+        self.num_frames, self.static_frames, self._written = num_frames, static_frames, 0
+        with contextlib.ExitStack() as opening:  # closes what was opened if opening fails
+            tmp = opening.enter_context(atomic_dir(path, overwrite=overwrite))
+            save_json(tmp / "meta.json", {**meta, "num_frames": num_frames, "image_size": [H, W],
+                                          "static_frames": static_frames,
+                                          "depth_encoding": {"near_m": NEAR_M, "far_m": FAR_M}})
+            self._arrays = {}
+            for name, dtype in STREAMS.items():
+                frames = static_frames if name in ("static_rgb", "scene_depth") else num_frames
+                self._arrays[name] = opening.enter_context(NpzWriter(tmp / f"{name}.npz"))
+                self._arrays[name].begin(name, (frames, H, W, 3) if name.endswith("rgb") else (frames, H, W), dtype)
+            self._preview = opening.enter_context(Mp4Writer(tmp / "preview.mp4",
+                                                            preview_fps or float(meta.get("fps", 16.0))))
+            self._scale = min(1.0, PREVIEW_MAX_WIDTH / W)
+            self._stack = opening.pop_all()
+
+    def append(self, bundle: StreamsBundle) -> None:
+        """The streams of the next ``bundle.num_frames`` frames."""
+        for name, writer in self._arrays.items():
+            frames = np.asarray(getattr(bundle, name))
+            if name in ("static_rgb", "scene_depth") and self.static_frames == 1:
+                if self._written:
+                    continue
+                frames = frames[:1]
+            writer.append(frames)
+        self._preview.append(preview_frames(bundle, self._scale))
+        self._written += bundle.num_frames
+
+    def __enter__(self) -> StreamsWriter:
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> bool:
+        if exc_type is None and self._written != self.num_frames:
+            exc = H2RError(f"the streams bundle got {self._written} of its {self.num_frames} frames")
+            exc_type, tb = type(exc), None
+            self._stack.__exit__(exc_type, exc, tb)
+            raise exc
+        return bool(self._stack.__exit__(exc_type, exc, tb))
 
 
 def load_streams(path: str | os.PathLike) -> StreamsBundle:
@@ -123,10 +165,9 @@ def _depth_panel(depth_m: np.ndarray) -> np.ndarray:
     return np.where(code[..., None] > 0, coloured, 0).astype(np.uint8)
 
 
-def write_preview(path: str | os.PathLike, bundle: StreamsBundle, fps: float) -> None:
-    """An H.264 mp4 of static | robot RGB | eef depth | scene depth (depth in the turbo colour map)."""
+def preview_frames(bundle: StreamsBundle, scale: float) -> np.ndarray:
+    """``(T, h, w, 3)`` frames of the bundle's ``preview.mp4``, panels scaled by ``scale``."""
     T, H, W = bundle.robot_depth.shape
-    scale = min(1.0, PREVIEW_MAX_WIDTH / W)
     h, w = even_size(H * scale, W * scale)
 
     def frame(t: int) -> np.ndarray:
@@ -134,4 +175,4 @@ def write_preview(path: str | os.PathLike, bundle: StreamsBundle, fps: float) ->
                   _depth_panel(bundle.eef_depth[t]), _depth_panel(bundle.scene_depth[min(t, len(bundle.scene_depth) - 1)])]
         return np.hstack([cv2.resize(p, (w, h), interpolation=cv2.INTER_AREA) for p in panels])
 
-    write_mp4(path, (frame(t) for t in range(T)), fps)
+    return np.stack([frame(t) for t in range(T)])

@@ -148,7 +148,7 @@ def test_late_failure_leaves_no_output(short_clip, tmp_path, monkeypatch, capsys
     def fail(*args, **kwargs):
         raise H2RError("the render stage failed on purpose")
 
-    monkeypatch.setattr(pipeline, "render_stage", fail)
+    monkeypatch.setattr(pipeline.BundleRenderer, "render", fail)  # mid-render: streamed outputs are open
     out = tmp_path / "out"
     assert _convert(str(short_clip), "-o", str(out), "--no-generate") == 2
     assert "failed on purpose" in _error_line(capsys)
