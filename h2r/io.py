@@ -17,7 +17,7 @@ import shutil
 import tempfile
 import time
 import zipfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -26,8 +26,9 @@ import numpy as np
 from h2r.errors import H2RError
 
 
-def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """Load every array of an ``.npz`` file into memory, refusing pickled objects."""
+def load_npz(path: str | os.PathLike, skip: Iterable[str] = ()) -> dict[str, np.ndarray]:
+    """Load every array of an ``.npz`` file into memory (those named in ``skip`` are left out; their names map to
+    None), refusing pickled objects."""
     path = Path(path)
     if not path.is_file():
         raise H2RError(f"{path}: no such file")
@@ -36,7 +37,7 @@ def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
             raise H2RError(f"{path}: not an .npz file (expected a zip archive of .npy arrays, as np.savez writes)")
     try:
         with np.load(path, allow_pickle=False) as data:
-            return {key: data[key] for key in data.files}
+            return {key: None if key in skip else data[key] for key in data.files}
     except ValueError as exc:
         if "pickle" in str(exc).lower() or "object" in str(exc).lower():
             raise H2RError(f"{path}: contains pickled objects, which h2r never loads; "
@@ -44,6 +45,77 @@ def load_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
         raise H2RError(f"{path}: not a readable .npz file ({exc})") from None
     except (OSError, zipfile.BadZipFile, EOFError) as exc:
         raise H2RError(f"{path}: not a readable .npz file ({str(exc)[:160]})") from None
+
+
+class DiskFrames:
+    """An array kept on disk and read on demand along its first axis (``frames[i]``, ``frames[a:b]`` give
+    ndarrays; ``np.asarray(frames)`` reads it whole): a long clip's images without holding them. Reads go
+    through ``pread``, not a memory map, so what was read is not kept resident. ``divide_by`` turns the stored
+    values into float32 divided by it (``depth_mm`` into metres)."""
+
+    def __init__(self, file: Any, offset: int, shape: tuple[int, ...], dtype: np.dtype,
+                 divide_by: float | None = None):
+        self._file, self._offset, self.stored_dtype = file, offset, np.dtype(dtype)
+        self.shape, self.divide_by = tuple(shape), divide_by
+        self.dtype = np.dtype(np.float32) if divide_by is not None else self.stored_dtype
+        self.ndim = len(self.shape)
+        self._row_bytes = int(np.prod(self.shape[1:], dtype=np.int64)) * self.stored_dtype.itemsize
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, key: Any) -> np.ndarray:
+        if isinstance(key, (int, np.integer)):
+            index = range(len(self))[key]
+            return self._read(index, index + 1)[0]
+        if isinstance(key, slice) and key.step in (None, 1):
+            start, stop, _ = key.indices(len(self))
+            return self._read(start, max(start, stop))
+        return np.asarray(self)[key]
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> np.ndarray:
+        frames = self._read(0, len(self))
+        return frames if dtype is None else frames.astype(dtype)
+
+    def _read(self, start: int, stop: int) -> np.ndarray:
+        buffer = bytearray((stop - start) * self._row_bytes)
+        if os.preadv(self._file.fileno(), [buffer], self._offset + start * self._row_bytes) != len(buffer):
+            raise H2RError(f"{getattr(self._file, 'name', 'a clip file')}: ended early; the file is truncated")
+        frames = np.frombuffer(buffer, self.stored_dtype).reshape((stop - start, *self.shape[1:]))
+        return frames if self.divide_by is None else frames.astype(np.float32) / np.float32(self.divide_by)
+
+
+def npz_frames(path: str | os.PathLike, keys: Mapping[str, float | None]) -> dict[str, DiskFrames]:
+    """`DiskFrames` of the arrays ``keys`` (name: ``divide_by`` or None) of an ``.npz`` that holds them: stored
+    members are read in place, compressed ones are first inflated into an anonymous temporary file (removed
+    when no longer used, or when the process ends)."""
+    path = Path(path)
+    out = {}
+    try:
+        with zipfile.ZipFile(path) as archive:
+            for key, divide_by in keys.items():
+                info = archive.getinfo(f"{key}.npy")
+                if info.compress_type == zipfile.ZIP_STORED:
+                    file = open(path, "rb")
+                    file.seek(info.header_offset)
+                    local = file.read(30)  # the local file header: its name and extra field lengths at 26 and 28
+                    file.seek(info.header_offset + 30 + int.from_bytes(local[26:28], "little")
+                              + int.from_bytes(local[28:30], "little"))
+                else:
+                    file = tempfile.TemporaryFile(dir=os.environ.get("H2R_SPILL_DIR"))
+                    with archive.open(info) as member:
+                        shutil.copyfileobj(member, file, 16 * 2**20)
+                    file.seek(0)
+                version = np.lib.format.read_magic(file)
+                read_header = {(1, 0): np.lib.format.read_array_header_1_0,
+                               (2, 0): np.lib.format.read_array_header_2_0}[version]
+                shape, fortran, dtype = read_header(file)
+                if fortran or dtype.hasobject:
+                    raise H2RError(f"{path}: {key} is not a plain C-ordered numeric array; save it with np.savez")
+                out[key] = DiskFrames(file, file.tell(), shape, dtype, divide_by)
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise H2RError(f"{path}: not a readable .npz file ({str(exc)[:160]})") from None
+    return out
 
 
 def check_writable(path: str | os.PathLike) -> None:

@@ -232,7 +232,7 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
                             "stopped after the streams (robot_video.mp4 not written)")
     with atomic_dir(out_dir, overwrite=overwrite) as tmp:
         progress("load", None)
-        fmt, clip = timed("load", load_input, input_path, **loader_options)
+        fmt, clip = timed("load", load_input, input_path, frames_on_disk=True, **loader_options)
         require_scene_images(clip)
         progress("retarget", None)
         trajectory, retarget_report = timed("retarget", retarget_stage, clip, cfg)
@@ -252,7 +252,7 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
             video, generation = timed("generate", generate_stage, bundle, trajectory, clip, model_path, cfg.steps,
                                       cfg.seed, sampler)
             write_mp4(tmp / "robot_video.mp4", _display_size(video), trajectory.fps)
-            write_mp4(tmp / "preview.mp4", preview_frames([clip.rgb, bundle.robot_rgb, composite_video(bundle), video]),
+            write_mp4(tmp / "preview.mp4", preview_frames([np.asarray(clip.rgb), bundle.robot_rgb, composite_video(bundle), video]),
                       trajectory.fps)
         report = {
             "h2r_version": __version__, "input": str(input_path), "input_format": fmt, "robot": trajectory.robot,

@@ -39,17 +39,18 @@ def detect_format(path: str | os.PathLike) -> str:
 
 def load_hand_data(path: str | os.PathLike, *, detector: HandDetector | None = None,
                    depth_dir: str | os.PathLike | None = None, K: np.ndarray | None = None,
-                   side: str = "right") -> tuple[str, HandClip]:
+                   side: str = "right", frames_on_disk: bool = False) -> tuple[str, HandClip]:
     """Detect the format at ``path`` and load it; returns (format name, clip).
 
     ``detector``, ``depth_dir``, ``K`` and ``side`` apply to videos only; without a detector a video
-    goes through MediaPipe Hands in its own environment (`MediaPipeDetector.from_env`).
+    goes through MediaPipe Hands in its own environment (`MediaPipeDetector.from_env`). ``frames_on_disk``
+    keeps a hand clip's images on disk (`load_hand_clip`); other formats load into memory.
     """
     kind = detect_format(path)
     if kind != "video" and (depth_dir is not None or K is not None):
         raise H2RError(f"{path}: depth and intrinsics options apply to videos only, and this is {FORMATS[kind]}")
     if kind == "hand_clip":
-        return kind, load_hand_clip(path)
+        return kind, load_hand_clip(path, frames_on_disk=frames_on_disk)
     if kind == "dexycb":
         return kind, load_dexycb(path)
     if kind == "ho3d":

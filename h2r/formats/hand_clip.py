@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from h2r.errors import H2RError
-from h2r.io import load_npz, save_npz
+from h2r.io import DiskFrames, load_npz, npz_frames, save_npz
 
 NUM_KEYPOINTS = 21
 SIDES = ("right", "left")
@@ -34,6 +34,7 @@ MAX_DEPTH_MM = np.iinfo(np.uint16).max
 WRIST, INDEX_MCP, MIDDLE_MCP, LITTLE_MCP = 0, 5, 9, 17
 MIN_PALM_LENGTH_M = 0.02  # wrist to middle MCP; an adult palm is some 0.09 m long
 MIN_PALM_WIDTH_M = 0.01  # index to little MCP; some 0.04 m
+LAZY_FRAMES = {"rgb": None, "depth_mm": 1000.0, "hand_mask": None}  # kept on disk by frames_on_disk (divided by)
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,9 +81,14 @@ class HandClip:
         return np.isfinite(self.keypoints).all(axis=(1, 2))
 
 
-def load_hand_clip(path: str | os.PathLike) -> HandClip:
-    """Load and validate a hand clip ``.npz``; raises a one-line `H2RError` naming the problem."""
-    arrays = load_npz(path)
+def load_hand_clip(path: str | os.PathLike, frames_on_disk: bool = False) -> HandClip:
+    """Load and validate a hand clip ``.npz``; raises a one-line `H2RError` naming the problem.
+
+    ``frames_on_disk``: ``rgb``, ``depth_mm`` and ``hand_mask`` stay on disk as `DiskFrames`, read as used (a
+    long clip in bounded memory)."""
+    arrays = load_npz(path, skip=LAZY_FRAMES if frames_on_disk else ())
+    if frames_on_disk:
+        arrays.update(npz_frames(path, {key: divide_by for key, divide_by in LAZY_FRAMES.items() if key in arrays}))
     missing = [key for key in ("keypoints", "fps", "K", "image_size") if key not in arrays]
     if missing:
         raise H2RError(f"{path}: not a hand clip, missing {', '.join(missing)} "
@@ -90,9 +96,10 @@ def load_hand_clip(path: str | os.PathLike) -> HandClip:
                        "hand_mask, side, T_world_cam, text)")
     if "depth_mm" in arrays:
         depth_mm = arrays["depth_mm"]
-        if depth_mm.dtype != np.uint16:
-            raise H2RError(f"{path}: depth_mm must be uint16 millimetres, got {depth_mm.dtype}")
-        depth = depth_mm.astype(np.float32) / np.float32(1000.0)
+        stored = depth_mm.stored_dtype if isinstance(depth_mm, DiskFrames) else depth_mm.dtype
+        if stored != np.uint16:
+            raise H2RError(f"{path}: depth_mm must be uint16 millimetres, got {stored}")
+        depth = depth_mm if isinstance(depth_mm, DiskFrames) else depth_mm.astype(np.float32) / np.float32(1000.0)
     else:
         depth = arrays.get("depth")
     try:
@@ -233,7 +240,7 @@ def _image_size(image_size: Any) -> tuple[int, int]:
 def _image(image: Any, name: str, shape: tuple[int, ...], dtype: type) -> np.ndarray | None:
     if image is None:
         return None
-    image = np.asarray(image)
+    image = image if isinstance(image, DiskFrames) else np.asarray(image)
     if image.shape != shape:
         raise H2RError(f"{name} must have shape {shape} (T, H, W from keypoints and image_size), "
                        f"got {image.shape}")
@@ -245,6 +252,8 @@ def _image(image: Any, name: str, shape: tuple[int, ...], dtype: type) -> np.nda
 def _depth(depth: Any, shape: tuple[int, int, int]) -> np.ndarray | None:
     if depth is None:
         return None
+    if isinstance(depth, DiskFrames) and depth.stored_dtype == np.uint16:
+        return _image(depth, "depth", shape, np.float32)  # millimetres: non-negative and finite
     depth = np.asarray(depth)
     if not np.issubdtype(depth.dtype, np.floating):
         raise H2RError(f"depth must be float metres, got {depth.dtype} (store millimetres as depth_mm uint16)")
