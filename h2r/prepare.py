@@ -1,7 +1,8 @@
 """Training-clip preparation: robot episodes → fixed-length world-model training examples.
 
 For each episode, camera and window of ``frames`` frames: the target video, the static context (a
-fixed camera's first frame repeated, as the paper does for DROID; a moving camera's robot-free render of the
+fixed camera's first frame repeated, as the paper does for DROID, or with ``static="robot_free"`` the scene
+rendered without the robot, as a hand-removed human clip gives it; a moving camera's robot-free render of the
 scene as it is at the window's first frame), the scene depth (in that state too), the robot streams rendered
 from the chosen signal (nominal / raw / logged) and the per-frame state vector (ee xyz + roll-pitch-yaw +
 hand joints, from the signal's forward kinematics).
@@ -28,7 +29,7 @@ from h2r.formats.scene_truth import SceneTruth
 from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
 from h2r.provenance import provenance
-from h2r.sim.context import StaticScene
+from h2r.sim.context import STATIC_CONTEXTS, StaticScene
 from h2r.sim.dataset import load_episode
 from h2r.sim.nominal import SIGNALS, nominal_trajectory, raw_trajectory
 from render.camera import Camera
@@ -39,17 +40,21 @@ SUMMARY_FILE = "summary.json"
 
 @dataclass(frozen=True)
 class PrepareConfig:
-    """Clip length and size, the robot signal to render, the held-out share (by episode)."""
+    """Clip length and size, the robot signal to render, the held-out share (by episode), the fixed cameras'
+    static context (one of ``STATIC_CONTEXTS``)."""
 
     frames: int = 81
     height: int = 480
     width: int = 832
     signal: str = "nominal"
     heldout_fraction: float = 0.1
+    static: str = "first_frame"
 
     def __post_init__(self) -> None:
         if self.signal not in SIGNALS:
             raise H2RError(f"unknown signal {self.signal!r}; choose one of {', '.join(SIGNALS)}")
+        if self.static not in STATIC_CONTEXTS:
+            raise H2RError(f"unknown static context {self.static!r}; choose one of {', '.join(STATIC_CONTEXTS)}")
         if self.frames < 1 or self.height < 1 or self.width < 1:
             raise H2RError(f"--frames and --size must be positive (got {self.frames}, {self.height}x{self.width})")
 
@@ -119,6 +124,9 @@ def episode_clips(robot: Any, ep: dict[str, np.ndarray], name: str, cfg: Prepare
     cameras = [str(c) for c in ep["cameras"]]
     scene = StaticScene(str(ep["scene_xml"]), cameras, [str(o) for o in ep["object_names"]],
                         *ep[f"{cameras[0]}.rgb"].shape[1:3]) if "scene_xml" in ep else None
+    if scene is None and cfg.static == "robot_free":
+        raise H2RError(f"episode {name} has no scene_xml to render a robot-free static context from; "
+                       "use --static first_frame, or remake the episodes with `h2r simdata`")
     clips = []
     try:
         for start in range(0, T - F + 1, F):
@@ -131,7 +139,7 @@ def episode_clips(robot: Any, ep: dict[str, np.ndarray], name: str, cfg: Prepare
                 moving = bool(ep.get(f"{cam}.moving", False))
                 T_cam_base = _window(ep[f"{cam}.T_cam_base"].reshape(-1, 4, 4), start, F)[0]
                 T_world_cam = ep[f"{cam}.T_world_cam"][start:start + F] if moving else None
-                static, scene_depth = _static_context(ep, scene, cam, moving, start, F)
+                static, scene_depth = _static_context(ep, scene, cam, moving, start, F, cfg.static == "robot_free")
                 conditions, state = model_conditions(robot, q, T_cam_base, camera, static, scene_depth,
                                                      cfg.height, cfg.width, T_world_cam)
                 coverage = moving_object_coverage(ep, cam, start, F, cfg.height, cfg.width)
@@ -149,17 +157,17 @@ def episode_clips(robot: Any, ep: dict[str, np.ndarray], name: str, cfg: Prepare
 
 
 def _static_context(ep: dict[str, np.ndarray], scene: StaticScene | None, cam: str, moving: bool, start: int,
-                    frames: int) -> tuple[np.ndarray, np.ndarray | None]:
+                    frames: int, robot_free: bool) -> tuple[np.ndarray, np.ndarray | None]:
     """Static RGB and scene depth of one window: a fixed camera's first frame (robot included, as the paper
-    does for DROID) or a moving camera's robot-free render. With the episode's ``scene_xml`` (``scene``, its
-    objects already set to the window's first frame) the scene is rendered in that state; without it, the
-    episode's stored context is used."""
+    does for DROID) unless ``robot_free``, else the robot-free render. With the episode's ``scene_xml``
+    (``scene``, its objects already set to the window's first frame) the scene is rendered in that state;
+    without it, the episode's stored context is used."""
     if scene is not None:
         static_rgb, scene_depth = scene.render(cam, ep[f"{cam}.T_world_cam"][start:start + (frames if moving else 1)])
     else:
         static_rgb = _window(ep[f"{cam}.static_rgb"], start, frames) if moving else None
         scene_depth = _window(ep[f"{cam}.scene_depth_m"], start, frames) if f"{cam}.scene_depth_m" in ep else None
-    return (static_rgb if moving else ep[f"{cam}.rgb"][start:start + 1]), scene_depth
+    return (static_rgb if moving or robot_free else ep[f"{cam}.rgb"][start:start + 1]), scene_depth
 
 
 def prepare_clips(episodes_dir: str | os.PathLike, out_dir: str | os.PathLike, cfg: PrepareConfig,
@@ -195,7 +203,7 @@ def prepare_clips(episodes_dir: str | os.PathLike, out_dir: str | os.PathLike, c
                     written.append(entry)
             if on_episode:
                 on_episode(path.stem, len(paths))
-        summary = {"signal": cfg.signal, "frames": cfg.frames, "size": [cfg.height, cfg.width],
+        summary = {"signal": cfg.signal, "static": cfg.static, "frames": cfg.frames, "size": [cfg.height, cfg.width],
                    "clips": written, "skipped": skipped,
                    "moving_objects": _coverage_summary(coverage, cfg.height, cfg.width), "provenance": provenance()}
         save_json(out / SUMMARY_FILE, summary)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from h2r.cli._common import parse_size, progress_bar
+from h2r.sim.context import STATIC_CONTEXTS
 from h2r.sim.nominal import SIGNALS
 
 
@@ -18,6 +19,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--size", type=parse_size, default=(480, 832), metavar="HxW", help="clip size (default 480x832)")
     p.add_argument("--signal", choices=SIGNALS, default="nominal",
                    help="robot signal to render: nominal (default), raw actions or logged states")
+    p.add_argument("--static", choices=STATIC_CONTEXTS, default="first_frame",
+                   help="a fixed camera's static context: its first frame, robot included (default, the paper's) "
+                        "or the scene rendered without the robot (robot_free, as hand removal gives it)")
     p.add_argument("--heldout", type=float, default=0.1, help="share of episodes held out (default 0.1)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output folder")
     p.set_defaults(func=run)
@@ -29,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from h2r.robots import load_robot
 
     cfg = PrepareConfig(frames=args.frames, height=args.size[0], width=args.size[1], signal=args.signal,
-                        heldout_fraction=args.heldout)
+                        heldout_fraction=args.heldout, static=args.static)
     with progress_bar(None, "prepare", unit="episode") as bar:
         def on_episode(_: str, total: int) -> None:
             bar.total = total

@@ -16,6 +16,9 @@ from h2r.errors import H2RError
 from h2r.sim.camera import SceneCameras
 from h2r.sim.scene import SCENE_PREFIX, set_object_poses
 
+# a fixed camera's static context in training clips: its first frame (robot included) or a robot-free render
+STATIC_CONTEXTS = ("first_frame", "robot_free")
+
 
 class StaticScene:
     """The robot-free world of one episode, with one renderer for all its cameras."""

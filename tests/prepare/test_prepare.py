@@ -11,6 +11,7 @@ import pytest
 
 from h2r.cli import main
 from h2r.conditioning import state_vector
+from h2r.errors import H2RError
 from h2r.io import save_npz
 from h2r.prepare import PrepareConfig, prepare_clips
 from h2r.robots import load_robot
@@ -135,3 +136,27 @@ def test_summary_reports_moving_object_pixels(episodes: Path, tmp_path: Path) ->
     moving = [c for c in counts if c.sum() > 0]
     assert stats["clips_with_moving_objects"] == len(moving)
     assert stats["px_per_frame_where_moving"] == pytest.approx(np.concatenate(moving).mean() if moving else 0.0)
+
+
+def test_robot_free_static_context_leaves_the_robot_out(episodes: Path, tmp_path: Path) -> None:
+    prepare_clips(episodes, tmp_path, PrepareConfig(frames=F, height=H, width=W, static="robot_free"), load_robot)
+    fixed = load_clip(tmp_path / f"episode_000000_fixed_{F:05d}.npz")
+    first = np.load(episodes / "episode_000000.npz")["fixed.rgb"][F]
+    robot = fixed["robot_rgb"][0].max(axis=-1) > 0  # (H, W) where the rendered robot is
+    differs = np.abs(fixed["static_rgb"][0].astype(int) - first).max(axis=-1) > 8
+    assert robot.mean() > 0.01
+    assert differs[robot].mean() > 0.5  # the robot is gone from the static frame...
+    assert differs[~robot].mean() < 0.1  # ...and the rest is the scene as the camera saw it
+    assert (fixed["static_rgb"] == fixed["static_rgb"][:1]).all()  # one frame, repeated
+
+
+def test_robot_free_static_context_needs_the_scene(episodes: Path, tmp_path: Path) -> None:
+    ep = dict(np.load(episodes / "episode_000000.npz"))
+    del ep["scene_xml"]
+    save_npz(tmp_path / "in" / "episode_000000.npz", ep)
+    with pytest.raises(H2RError, match="no scene_xml"):
+        prepare_clips(tmp_path / "in", tmp_path / "out", PrepareConfig(frames=F, height=H, width=W,
+                                                                      static="robot_free"), load_robot)
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(H2RError, match="first_frame, robot_free"):
+        PrepareConfig(static="empty")
