@@ -2,7 +2,8 @@
 # Train the U-Net candidate for the default world model, from scratch, resumably, into WORK_DIR/run:
 # simulated table-top episodes of four embodiments (panda_inspire, panda_allegro, panda_gripper,
 # xarm7_inspire; ur5_inspire is kept out to test transfer) at 128x224 -> nominal-trajectory training
-# clips of 17 frames -> the U-Net of examples/unet_model.yaml (42 min of training on this 2-core CPU).
+# clips of 17 frames whose static context is the scene without the robot (as hand removal gives it) -> the
+# U-Net of examples/unet_model.yaml (42 min of training on this 2-core CPU).
 #   examples/train_unet_model.sh [WORK_DIR]      (then: h2r convert CLIP --model WORK_DIR/run ...)
 # Rerun the same command after an interruption: finished data stages are skipped and training resumes
 # from its last checkpoint (every 100 steps).
@@ -17,7 +18,7 @@ robots="panda_inspire,panda_allegro,panda_gripper,xarm7_inspire"
 [ -f "$work/episodes/episodes.json" ] ||
   "$h2r" simdata -o "$work/episodes" --episodes 64 --robot "$robots" --size 128x224 --frames 96 --seed 11 --workers 2
 [ -f "$work/clips/summary.json" ] ||
-  "$h2r" prepare "$work/episodes" -o "$work/clips" --frames 17 --size 128x224 --signal nominal --heldout 0.1
+  "$h2r" prepare "$work/episodes" -o "$work/clips" --frames 17 --size 128x224 --signal nominal --heldout 0.1 --static robot_free
 steps=$(grep -E '^  steps:' examples/unet_model.yaml | awk '{print $2}')
 trained=$(.venv/bin/python -c "import json,sys; print(json.load(open(sys.argv[1]))['step'])" \
   "$work/run/checkpoint/config.json" 2>/dev/null || echo 0)

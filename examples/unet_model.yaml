@@ -1,8 +1,8 @@
 # The candidate successor of the default model (examples/train_unet_model.sh): a convolutional video
-# U-Net (worldmodel.unet) that warps the static frame, places the rendered robot and paints the rest,
-# trained on 64x112 crops centred on the robot or moving objects and sampled on whole 128x224 frames
-# in 4 Euler steps. Not shipped: on held-out robot clips it scores below the composite baseline
-# (README, "World model"). Pinned here so a rerun trains the same thing whatever the `unet` preset becomes.
+# U-Net (worldmodel.unet) that warps the static frame, places and relights the rendered robot and paints
+# the rest, trained on 64x112 crops centred on the robot or moving objects (clips with a robot-free static
+# context) and sampled on whole 128x224 frames in 4 Euler steps. Pinned here so a rerun trains the same
+# thing whatever the `unet` preset becomes.
 preset: unet
 model:
   layout: mesh_depth

@@ -62,6 +62,9 @@ class UNetModelConfig:
     state_dim: int = 0        # per-frame state size for layouts that use state (set from the data)
     shift: float = 1.0        # noise-level shift at the reference resolution
     shift_ref_hw: tuple[int, int] = (64, 112)
+    # long videos: each window after the first takes the previous window's last generated frame (outside the
+    # rendered robot) as its static context, so moved objects stay moved (`worldmodel.sample`)
+    carry_scene: bool = True
 
     def __post_init__(self) -> None:
         get_layout(self.layout)

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from worldmodel.config import resolution_shift
@@ -38,24 +39,63 @@ def generate_batch(model: nn.Module, conditions: list[dict[str, np.ndarray]], st
                    steps: int | None = None, seeds: list[int] | None = None, guidance: float = 1.0,
                    max_batch: int = 8) -> list[np.ndarray]:
     """`generate` for several videos at once: windows of equal shape share forward passes (up to
-    ``max_batch`` at a time). Each video draws its noise from its own seed, as `generate` does."""
+    ``max_batch`` at a time). Each video draws its noise from its own seed, as `generate` does.
+
+    With a model whose config sets ``carry_scene`` (and a static context of one repeated frame), each window
+    after the first takes as static context the last frame generated before it, with the rendered robot's
+    pixels (dilated by ``CARRY_DILATE_PX``) from the static context before: an object moved stays moved."""
     seeds = seeds if seeds is not None else [0] * len(conditions)
     device = next(model.parameters()).device
-    windows: list[_Window] = []
-    outputs: list[np.ndarray] = []
-    for index, (cond, state, seed) in enumerate(zip(conditions, states, seeds, strict=True)):
-        frames, height, width = _check_conditions(model, cond)
-        state_t = _state_tensor(model, state, frames)
-        gen = torch.Generator().manual_seed(seed)
-        window, done = min(frames, model.config.frames), 0
-        for start in window_starts(frames, window):
-            streams = torch.cat([to_unit_range(np.asarray(cond[n][start:start + window], np.uint8))
-                                 for n in model.layout.required])[None]
-            z_like, cond_t = model.encode(torch.zeros(1, 3, window, height, width, device=device), streams.to(device))
-            windows.append(_Window(index, start, done, (height, width), cond_t[0], state_t[0, start:start + window],
-                                   torch.randn(z_like.shape, generator=gen)))
-            done = start + window
-        outputs.append(np.zeros((frames, height, width, 3), np.uint8))
+    videos = [_plan(model, cond, state, seed) for cond, state, seed in zip(conditions, states, seeds, strict=True)]
+    outputs = [np.zeros((v.frames, *v.size, 3), np.uint8) for v in videos]
+    statics = [np.asarray(c["static_rgb"], np.uint8) for c in conditions]
+    carries = [_carries(model, static) for static in statics]
+    for round_ in range(max(len(v.starts) for v in videos)):
+        windows: list[_Window] = []
+        for index, (video, cond) in enumerate(zip(videos, conditions)):
+            if round_ < len(video.starts):
+                start, window = video.starts[round_], video.window
+                streams = {**cond, "static_rgb": statics[index]}
+                stacked = torch.cat([to_unit_range(np.asarray(streams[n][start:start + window], np.uint8))
+                                     for n in model.layout.required])[None]
+                z_like, cond_t = model.encode(torch.zeros(1, 3, window, *video.size, device=device),
+                                              stacked.to(device))
+                keep_from = video.starts[round_ - 1] + window if round_ else 0
+                windows.append(_Window(index, start, keep_from, video.size, cond_t[0],
+                                       video.state[0, start:start + window],
+                                       torch.randn(z_like.shape, generator=video.generator)))
+        _sample_windows(model, windows, outputs, steps, guidance, max_batch)
+        for w in windows:
+            starts = videos[w.video].starts
+            if carries[w.video] and round_ + 1 < len(starts):
+                frame = starts[round_ + 1] - 1  # the last frame generated before the next window
+                statics[w.video] = carried_scene(outputs[w.video][frame], conditions[w.video]["robot_rgb"][frame],
+                                                 statics[w.video][frame], len(statics[w.video]))
+    return outputs
+
+
+CARRY_DILATE_PX = 2  # the rendered robot's mask grows by this much before its pixels are left out of a carried scene
+
+
+def carried_scene(frame: np.ndarray, robot_rgb: np.ndarray, static: np.ndarray, frames: int) -> np.ndarray:
+    """The static context (frames, H, W, 3) uint8 a window inherits: ``frame`` (H, W, 3), a generated frame, with
+    the pixels of the rendered robot ``robot_rgb`` (H, W, 3; non-black where the robot is) dilated by
+    ``CARRY_DILATE_PX`` taken from the previous ``static`` (H, W, 3) frame instead."""
+    mask = torch.from_numpy(np.ascontiguousarray(robot_rgb.max(axis=-1) > 0)).float()[None, None]
+    mask = F.max_pool2d(mask, 2 * CARRY_DILATE_PX + 1, stride=1, padding=CARRY_DILATE_PX)[0, 0].numpy() > 0
+    return np.repeat(np.where(mask[..., None], static, frame)[None], frames, axis=0)
+
+
+def _carries(model: nn.Module, static: np.ndarray) -> bool:
+    """Whether windows carry the generated scene: the model asks for it, renders the robot, the static context
+    is one frame."""
+    return (getattr(model.config, "carry_scene", False) and "robot_rgb" in model.layout.required
+            and bool((static == static[:1]).all()))
+
+
+def _sample_windows(model: nn.Module, windows: list[_Window], outputs: list[np.ndarray], steps: int | None,
+                    guidance: float, max_batch: int) -> None:
+    """Sample ``windows``, equal shapes batched, into their videos' ``outputs`` (frames from ``keep_from`` on)."""
     by_shape: dict[tuple[int, ...], list[_Window]] = {}
     for w in windows:
         by_shape.setdefault((*w.cond.shape, *w.size), []).append(w)
@@ -66,7 +106,6 @@ def generate_batch(model: nn.Module, conditions: list[dict[str, np.ndarray]], st
                              torch.cat([w.noise for w in chunk]), chunk[0].size, steps, guidance)
             for w, video in zip(chunk, videos):
                 outputs[w.video][w.keep_from:w.start + len(video)] = video[w.keep_from - w.start:]
-    return outputs
 
 
 def window_starts(frames: int, window: int) -> list[int]:
@@ -75,6 +114,23 @@ def window_starts(frames: int, window: int) -> list[int]:
     if starts[-1] + window < frames:
         starts.append(frames - window)
     return starts
+
+
+@dataclass(frozen=True)
+class _Video:
+    frames: int
+    size: tuple[int, int]        # (H, W) pixels
+    window: int                  # frames per window
+    starts: list[int]            # first frame of each window
+    state: torch.Tensor          # (1, T, D)
+    generator: torch.Generator   # its noise, drawn window by window
+
+
+def _plan(model: nn.Module, conditions: dict[str, np.ndarray], state: np.ndarray | None, seed: int) -> _Video:
+    frames, height, width = _check_conditions(model, conditions)
+    window = min(frames, model.config.frames)
+    return _Video(frames, (height, width), window, window_starts(frames, window), _state_tensor(model, state, frames),
+                  torch.Generator().manual_seed(seed))
 
 
 @dataclass(frozen=True)

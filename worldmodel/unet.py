@@ -9,9 +9,10 @@ levels) need pass through the downsampled path.
 
 The network does not paint the clean video directly. Its head gives, per pixel, a backward flow
 (in pixels, bounded by ``max_flow_px``) that warps the static frame, a robot opacity that blends in the
-rendered robot, and a "new content" opacity with colour for what neither explains (disoccluded table,
-shadows): ``x0 = a_r robot + (1 - a_r) ((1 - a_n) warp(static, flow) + a_n rgb)``. A rigidly moved object
-is then a few numbers per pixel, and the background is copied exactly. Like the DiT it returns the flow
+rendered robot relit by a per-pixel colour gain and offset (the render's flat shading is not the scene's
+lighting), and a "new content" opacity with colour for what neither explains (disoccluded table, shadows):
+``x0 = a_r relit(robot) + (1 - a_r) ((1 - a_n) warp(static, flow) + a_n rgb)``. A rigidly moved object
+or a relit robot is then a few numbers per pixel, and the background is copied exactly. Like the DiT it returns the flow
 velocity ``(z - x0_hat) / s`` (x-prediction), with ``s`` floored at ``MIN_SIGMA``.
 """
 
@@ -28,7 +29,8 @@ from worldmodel.model import MIN_SIGMA, PixelSpaceModel, timestep_embedding
 
 EMBED_DIM = 128
 ROBOT_LOGIT = 4.0  # initial robot opacity: sigmoid(+4) on rendered robot pixels, sigmoid(-4) elsewhere
-HEAD_CHANNELS = 2 + 1 + 1 + 3  # flow (x, y), robot opacity, new-content opacity, new-content colour
+# flow (x, y), robot opacity, new-content opacity, new-content colour, robot colour gain, robot colour offset
+HEAD_CHANNELS = 2 + 1 + 1 + 3 + 3 + 3
 
 
 def _groups(channels: int) -> int:
@@ -98,7 +100,7 @@ class VideoUNet(PixelSpaceModel):
         self.head = nn.Conv2d(widths[0] + 3 + cond_channels, HEAD_CHANNELS, 3, padding=1)
         nn.init.zeros_(self.head.weight)
         with torch.no_grad():  # start as "the static frame, with the robot where it is rendered"
-            self.head.bias.copy_(torch.tensor([0.0, 0.0, -ROBOT_LOGIT, -4.0, 0.0, 0.0, 0.0]))
+            self.head.bias.copy_(torch.tensor([0.0, 0.0, -ROBOT_LOGIT, -4.0] + [0.0] * 9))
 
     # -- network -------------------------------------------------------------------------------------
     def forward(self, z: torch.Tensor, sigma: torch.Tensor, cond: torch.Tensor,
@@ -132,7 +134,7 @@ class VideoUNet(PixelSpaceModel):
             x = F.interpolate(x, size=skip.shape[-2:], mode="nearest")
             x = self._run(block, torch.cat([x, skip], dim=1), emb, frames)
         x = F.interpolate(F.silu(self.head_norm(x)), size=(height, width), mode="bilinear", align_corners=False)
-        out = self.head(torch.cat([x, z_f, cond_f], dim=1))  # (B*T, 7, H, W)
+        out = self.head(torch.cat([x, z_f, cond_f], dim=1))  # (B*T, HEAD_CHANNELS, H, W)
         static, robot = cond_f[:, :3], cond_f[:, 3:6] if self.layout.streams else None
         flow_px = self.config.max_flow_px * torch.tanh(out[:, :2])
         warped = warp(static, flow_px)
@@ -141,13 +143,19 @@ class VideoUNet(PixelSpaceModel):
         if robot is not None and self.layout.streams[0] == "robot_rgb":
             # the rendered robot's pixels are where its mask is: non-black render
             a_robot = torch.sigmoid(out[:, 2:3] + 2 * ROBOT_LOGIT * (robot.amax(dim=1, keepdim=True) > -0.99).to(z.dtype))
-            x0 = a_robot * robot + (1 - a_robot) * x0
+            x0 = a_robot * relight(robot, out[:, 7:10], out[:, 10:13]) + (1 - a_robot) * x0
         return x0.view(batch, frames, 3, height, width).transpose(1, 2)
 
     def _run(self, block: ResBlock, x: torch.Tensor, emb: torch.Tensor, frames: int) -> torch.Tensor:
         if self.grad_checkpointing and self.training:
             return torch.utils.checkpoint.checkpoint(block, x, emb, frames, use_reentrant=False)
         return block(x, emb, frames)
+
+
+def relight(rgb: torch.Tensor, gain_logit: torch.Tensor, offset_logit: torch.Tensor) -> torch.Tensor:
+    """``rgb`` ([-1, 1] units) with its [0, 1] intensity scaled by ``2 sigmoid(gain_logit)`` (0..2, 1 at 0) and
+    shifted by ``tanh(offset_logit)`` (half the range either way, 0 at 0); all (N, 3, H, W)."""
+    return (rgb + 1) * torch.sigmoid(gain_logit) * 2 - 1 + torch.tanh(offset_logit)
 
 
 def warp(image: torch.Tensor, flow_px: torch.Tensor) -> torch.Tensor:

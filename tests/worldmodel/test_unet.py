@@ -14,9 +14,9 @@ from worldmodel.checkpoint import build_model, load_checkpoint
 from worldmodel.config import RunConfig, TrainConfig, UNetModelConfig, model_config_from_dict, to_dict
 from worldmodel.data import load_clip
 from worldmodel.errors import WorldModelError
-from worldmodel.sample import default_steps, generate
+from worldmodel.sample import CARRY_DILATE_PX, default_steps, generate
 from worldmodel.train import _crop_window, train
-from worldmodel.unet import warp
+from worldmodel.unet import relight, warp
 
 FRAMES, HEIGHT, WIDTH = 8, 24, 32
 PUSH_ROW, PASS_ROW = 14, 2
@@ -35,6 +35,15 @@ def test_warp_by_whole_pixels_is_a_shift():
     out = warp(image, flow).numpy()
     expected = np.roll(image.numpy(), shift=(2, -3), axis=(2, 3))
     np.testing.assert_allclose(out[:, :, 2:, :-3], expected[:, :, 2:, :-3], atol=1e-5)
+
+
+def test_relight_is_the_identity_at_zero_and_an_affine_map_of_intensity():
+    rgb = torch.rand(2, 3, 5, 6, generator=torch.Generator().manual_seed(1)) * 2 - 1
+    zero = torch.zeros_like(rgb)
+    torch.testing.assert_close(relight(rgb, zero, zero), rgb, rtol=0, atol=1e-6)
+    gain, offset = torch.full_like(rgb, np.log(3.0)), torch.full_like(rgb, np.arctanh(0.2))  # gain 1.5, offset +0.2
+    expected = ((rgb + 1) / 2 * 1.5) * 2 - 1 + 0.2
+    torch.testing.assert_close(relight(rgb, gain, offset), expected, rtol=0, atol=1e-5)
 
 
 def test_config_round_trips_and_refuses_sizes_the_levels_cannot_halve():
@@ -125,3 +134,30 @@ def test_the_committed_unet_recipe_is_valid():
     assert recipe.model.backbone == "unet" and (recipe.model.height, recipe.model.width) == (128, 224)
     _check_crop(recipe.model, recipe.train.crop_hw)  # the crops fit the frame and the levels
     assert default_steps(build_model(recipe.model)) == recipe.model.sample_steps <= 8
+
+
+def test_long_videos_carry_the_generated_scene_into_the_next_window():
+    # untrained U-Nets whose head is set to "half the warped static frame, half white, no robot": each window
+    # brightens its static context s to s / 2 + 127.5, so a second window that inherits the first one's output
+    # brightens it twice, except where the rendered robot (dilated) is: there it keeps the context before
+    def brightening_model(carry_scene: bool):
+        model = build_model(UNetModelConfig(frames=4, height=16, width=16, channels=(8, 8), carry_scene=carry_scene))
+        with torch.no_grad():
+            model.head.bias.copy_(torch.tensor([0.0, 0.0, -40.0, 0.0, 20.0, 20.0, 20.0] + [0.0] * 6))
+        return model
+
+    static = np.repeat(np.random.default_rng(0).integers(0, 256, (1, 16, 16, 3), dtype=np.uint8), 8, axis=0)
+    robot = np.zeros_like(static)
+    robot[:, 6:8, 6:8] = 200
+    conditions = {"static_rgb": static, "robot_rgb": robot, "eef_depth": np.zeros_like(static),
+                  "scene_depth": np.zeros_like(static)}
+    once = static[0] / 2 + 127.5
+    twice = once / 2 + 127.5
+    near_robot = np.zeros((16, 16), bool)
+    near_robot[6 - CARRY_DILATE_PX:8 + CARRY_DILATE_PX, 6 - CARRY_DILATE_PX:8 + CARRY_DILATE_PX] = True
+    video = generate(brightening_model(True), conditions, steps=2, seed=0).astype(float)
+    assert np.abs(video[:4] - once).max() <= 1.0  # the first window
+    assert np.abs(video[4:][:, ~near_robot] - twice[~near_robot]).max() <= 1.5  # the second: brightened twice
+    assert np.abs(video[4:][:, near_robot] - once[near_robot]).max() <= 1.0
+    without = generate(brightening_model(False), conditions, steps=2, seed=0).astype(float)
+    assert np.abs(without - once).max() <= 1.0  # every window from the clip's own static context
