@@ -2,8 +2,9 @@
 
 A strided stem halves the resolution; each level then applies residual blocks of a 3x3 convolution per frame and a kernel-3 convolution along time
 (factorised space-time, as in VDM), modulated (FiLM) by the noise level and an optional per-frame state.
-The noisy video and the conditioning streams (static RGB first, then the layout's rendered streams) enter
-on the channel axis, and enter again at full resolution in the head, so a rendered robot and the target
+The noisy video, scaled by a gate learned from the noise level (nearly closed at first: at high noise levels
+it holds no information, and copying it paints the noise into the sample), and the conditioning streams
+(static RGB first, then the layout's rendered streams) enter on the channel axis, and enter again at full resolution in the head, so a rendered robot and the target
 share pixels, and neither sharp rendered edges nor the sharp content of a nearly clean input (low noise
 levels) need pass through the downsampled path.
 
@@ -28,6 +29,7 @@ from worldmodel.layouts import Layout, get_layout
 from worldmodel.model import MIN_SIGMA, PixelSpaceModel, timestep_embedding
 
 EMBED_DIM = 128
+Z_GATE_LOGIT = -3.0  # initial gate of the noisy input: sigmoid(-3) ~ 0.05 at every noise level
 ROBOT_LOGIT = 4.0  # initial robot opacity: sigmoid(+4) on rendered robot pixels, sigmoid(-4) elsewhere
 # flow (x, y), robot opacity, new-content opacity, new-content colour, robot colour gain, robot colour offset
 HEAD_CHANNELS = 2 + 1 + 1 + 3 + 3 + 3
@@ -81,6 +83,9 @@ class VideoUNet(PixelSpaceModel):
         cond_channels = 3 + 3 * len(self.layout.streams)
         widths = config.channels
         self.time_embed = nn.Sequential(nn.Linear(256, EMBED_DIM), nn.SiLU(), nn.Linear(EMBED_DIM, EMBED_DIM))
+        self.z_gate = nn.Linear(EMBED_DIM, 1)  # noise level -> how much of the noisy input the network sees
+        nn.init.zeros_(self.z_gate.weight)
+        nn.init.constant_(self.z_gate.bias, Z_GATE_LOGIT)
         self.state_embed = (nn.Sequential(nn.Linear(config.state_dim, EMBED_DIM), nn.SiLU(),
                                           nn.Linear(EMBED_DIM, EMBED_DIM)) if self.layout.uses_state else None)
         self.stem = nn.Conv2d(3 + cond_channels, widths[0], 4, stride=2, padding=1)  # to half resolution
@@ -115,11 +120,12 @@ class VideoUNet(PixelSpaceModel):
         """The clean video estimate (B, 3, T, H, W) in [-1, 1] units, composed as the module docstring says."""
         batch, _, frames, height, width = z.shape
         emb = self.time_embed(timestep_embedding(sigma.float()).to(z.dtype))[:, None]  # (B, 1, E)
+        gate = torch.sigmoid(self.z_gate(emb[:, 0])).repeat_interleave(frames, dim=0)[:, :, None, None]  # (B*T,1,1,1)
         if self.state_embed is not None:
             emb = emb + self.state_embed(state.to(z.dtype))
         emb = emb.expand(batch, frames, EMBED_DIM).reshape(batch * frames, EMBED_DIM)
         cond_f = cond.transpose(1, 2).reshape(batch * frames, -1, height, width)  # (B*T, C, H, W)
-        z_f = z.transpose(1, 2).reshape(batch * frames, 3, height, width)
+        z_f = z.transpose(1, 2).reshape(batch * frames, 3, height, width) * gate
         x = self.stem(torch.cat([z_f, cond_f], dim=1))
         skips = []
         for level, blocks in enumerate(self.down):
