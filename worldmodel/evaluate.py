@@ -76,10 +76,11 @@ def clip_metrics(pred: np.ndarray, target: np.ndarray, moving: np.ndarray,
 def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Module | None = None,
              steps: int | None = None, seed: int = 0, lpips: tuple[LpipsFn | None, str] = (None, "LPIPS off"),
              on_clip: OnClip | None = None, mask_dir: str | os.PathLike | None = None,
-             blur_px: tuple[float, ...] = ()) -> dict[str, Any]:
+             blur_px: tuple[float, ...] = (), noise_scale: float = 1.0) -> dict[str, Any]:
     """Per-clip and mean metrics of the model (when given) and the baselines on ``split``'s clips.
 
-    ``blur_px`` adds a ``blurred`` static context per standard deviation, named ``static blurred {s:g} px``.
+    ``noise_scale`` scales the model's initial noise (`worldmodel.sample.generate`). ``blur_px`` adds a
+    ``blurred`` static context per standard deviation, named ``static blurred {s:g} px``.
 
     ``on_clip(name, videos, moving)`` receives the target (``"target"``) and every method's video of each clip,
     and its moving-object mask;
@@ -102,7 +103,7 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
         if model is not None:
             conditions = {name: clip[name] for name in model.layout.required}
             videos = {"model": generate(model, conditions, clip["state"] if model.layout.uses_state else None,
-                                        steps=steps, seed=seed), **videos}
+                                        steps=steps, seed=seed, noise_scale=noise_scale), **videos}
         moving = clip_moving_mask(clip, _mask_robot(mask_dir, path.relative_to(clips_dir), clip, frames))
         motion[path.stem] = float(moving.mean())
         for method, video in videos.items():
@@ -110,7 +111,8 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
         if on_clip:
             on_clip(path.stem, {"target": clip["video"], **videos}, moving)
     return _json_ready({
-        "split": split, "clips": len(paths), "seed": seed, "steps": steps, "frames": frames,
+        "split": split, "clips": len(paths), "seed": seed, "steps": steps, "noise_scale": noise_scale,
+        "frames": frames,
         "mask_robot_from": str(mask_dir) if mask_dir else "the evaluated clips",
         "moving_threshold": MOVING_THRESHOLD, "robot_dilate_px": ROBOT_DILATE_PX, "psnr_cap_db": PSNR_CAP_DB,
         "lpips": lpips_note, "moving_fraction": motion,

@@ -23,21 +23,24 @@ def default_steps(model: nn.Module) -> int:
 
 @torch.no_grad()
 def generate(model: nn.Module, conditions: dict[str, np.ndarray], state: np.ndarray | None = None,
-             steps: int | None = None, seed: int = 0, guidance: float = 1.0) -> np.ndarray:
+             steps: int | None = None, seed: int = 0, guidance: float = 1.0,
+             noise_scale: float = 1.0) -> np.ndarray:
     """Sample a (T, H, W, 3) uint8 video from ``conditions`` (stream name -> (T, H, W, 3) uint8).
 
     The streams the model's layout needs must be present (``static_rgb`` plus rendered streams);
     ``state`` (T, D) is required by layouts that use it. Videos longer than the model's training
     clip are sampled window by window (the last window aligned to the end, keeping only its new
     frames), so every window is the length the model learned. Deterministic for a given ``seed``.
+    ``noise_scale`` scales the initial noise: 1 samples the model, 0 follows the sampler's path from the noise's
+    mean (the same video for every seed).
     """
-    return generate_batch(model, [conditions], [state], steps, [seed], guidance)[0]
+    return generate_batch(model, [conditions], [state], steps, [seed], guidance, noise_scale=noise_scale)[0]
 
 
 @torch.no_grad()
 def generate_batch(model: nn.Module, conditions: list[dict[str, np.ndarray]], states: list[np.ndarray | None],
                    steps: int | None = None, seeds: list[int] | None = None, guidance: float = 1.0,
-                   max_batch: int = 8) -> list[np.ndarray]:
+                   max_batch: int = 8, noise_scale: float = 1.0) -> list[np.ndarray]:
     """`generate` for several videos at once: windows of equal shape share forward passes (up to
     ``max_batch`` at a time). Each video draws its noise from its own seed, as `generate` does.
 
@@ -63,7 +66,7 @@ def generate_batch(model: nn.Module, conditions: list[dict[str, np.ndarray]], st
                 keep_from = video.starts[round_ - 1] + window if round_ else 0
                 windows.append(_Window(index, start, keep_from, video.size, cond_t[0],
                                        video.state[0, start:start + window],
-                                       torch.randn(z_like.shape, generator=video.generator)))
+                                       torch.randn(z_like.shape, generator=video.generator) * noise_scale))
         _sample_windows(model, windows, outputs, steps, guidance, max_batch)
         for w in windows:
             starts = videos[w.video].starts

@@ -69,6 +69,14 @@ def finite_float(text: str) -> float:
     return _number(text)
 
 
+def nonnegative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0 (scales)."""
+    value = _number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {text!r}")
+    return value
+
+
 def positive_float(text: str) -> float:
     """An argparse type: a finite number > 0 (learning rates, weights)."""
     value = _number(text)

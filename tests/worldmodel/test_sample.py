@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from worldmodel.checkpoint import build_model
-from worldmodel.config import TinyModelConfig
+from worldmodel.config import TinyModelConfig, UNetModelConfig
 from worldmodel.model import pointwise, rms_norm
 from worldmodel.sample import generate, generate_batch
 
@@ -30,6 +30,25 @@ def test_generate_batch_matches_generate_per_video(layout):
         alone = generate(model, cond, state, steps=3, seed=seed)
         assert video.shape == alone.shape == (len(cond["static_rgb"]), 16, 24, 3)
         assert np.abs(video.astype(int) - alone).max() <= 1  # batched matmuls may round differently
+
+
+def test_batched_unet_videos_carry_their_own_scene_and_zero_noise_is_one_video():
+    torch.manual_seed(0)
+    model = build_model(UNetModelConfig(frames=4, height=16, width=16, channels=(8, 8))).eval()
+    for param in model.parameters():
+        param.data.normal_(0.0, 0.05)
+    rng = np.random.default_rng(0)
+    conditions = []
+    for t in (4, 10, 7):  # one window; two and an end-aligned one; one and an end-aligned one
+        cond = {k: rng.integers(0, 255, (t, 16, 16, 3), dtype=np.uint8) for k in model.layout.required}
+        cond["static_rgb"] = np.repeat(cond["static_rgb"][:1], t, axis=0)  # one static frame: the scene is carried
+        conditions.append(cond)
+    batched = generate_batch(model, conditions, [None] * 3, steps=2, seeds=[0, 1, 2], max_batch=2)
+    for seed, (cond, video) in enumerate(zip(conditions, batched)):
+        assert np.abs(video.astype(int) - generate(model, cond, steps=2, seed=seed)).max() <= 1
+    still = [generate(model, conditions[1], steps=2, seed=seed, noise_scale=0.0) for seed in (0, 1)]
+    np.testing.assert_array_equal(still[0], still[1])
+    assert np.abs(still[0].astype(int) - batched[1]).max() > 10  # a sample differs from the zero-noise path
 
 
 def test_written_out_layers_equal_the_torch_modules():
