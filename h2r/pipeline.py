@@ -252,8 +252,8 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
             video, generation = timed("generate", generate_stage, bundle, trajectory, clip, model_path, cfg.steps,
                                       cfg.seed, sampler)
             write_mp4(tmp / "robot_video.mp4", _display_size(video), trajectory.fps)
-            write_mp4(tmp / "preview.mp4", preview_frames([np.asarray(clip.rgb), bundle.robot_rgb, composite_video(bundle), video]),
-                      trajectory.fps)
+            panels = [np.asarray(clip.rgb), bundle.robot_rgb, composite_video(bundle), video]
+            write_mp4(tmp / "preview.mp4", preview_frames(panels), trajectory.fps)
         report = {
             "h2r_version": __version__, "input": str(input_path), "input_format": fmt, "robot": trajectory.robot,
             "frames": clip.num_frames, "fps": clip.fps, "image_size": render_report.pop("image_size"),

@@ -144,12 +144,12 @@ def episode_clips(robot: Any, ep: dict[str, np.ndarray], name: str, cfg: Prepare
                                                      cfg.height, cfg.width, T_world_cam)
                 coverage = moving_object_coverage(ep, cam, start, F, cfg.height, cfg.width)
                 clips.append({"name": clip_name(name, cam, start),
-                                  "video": resize_frames(rgb[start:start + F], cfg.height, cfg.width),
-                                  "static_rgb": conditions["static_rgb"], "robot_rgb": conditions["robot_rgb"],
-                                  "eef_depth": conditions["eef_depth"], "scene_depth": conditions.get("scene_depth"),
-                                  "state": state, "text": str(ep.get("text", "")),
-                                  "split": split_of(name, cfg.heldout_fraction), "episode": name,
-                                  "moving_object_px": coverage})
+                              "video": resize_frames(rgb[start:start + F], cfg.height, cfg.width),
+                              "static_rgb": conditions["static_rgb"], "robot_rgb": conditions["robot_rgb"],
+                              "eef_depth": conditions["eef_depth"], "scene_depth": conditions.get("scene_depth"),
+                              "state": state, "text": str(ep.get("text", "")),
+                              "split": split_of(name, cfg.heldout_fraction), "episode": name,
+                              "moving_object_px": coverage})
     finally:
         if scene is not None:
             scene.close()

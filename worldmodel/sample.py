@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from worldmodel.config import resolution_shift
@@ -14,6 +13,7 @@ from worldmodel.data import pad_state, to_uint8, to_unit_range
 from worldmodel.errors import WorldModelError
 from worldmodel.flow import euler_sample, sampling_sigmas
 from worldmodel.layouts import check_streams
+from worldmodel.metrics import robot_mask
 
 
 def default_steps(model: nn.Module) -> int:
@@ -51,15 +51,17 @@ def generate_batch(model: nn.Module, conditions: list[dict[str, np.ndarray]], st
     device = next(model.parameters()).device
     videos = [_plan(model, cond, state, seed) for cond, state, seed in zip(conditions, states, seeds, strict=True)]
     outputs = [np.zeros((v.frames, *v.size, 3), np.uint8) for v in videos]
-    statics = [np.asarray(c["static_rgb"], np.uint8) for c in conditions]
-    carries = [_carries(model, static) for static in statics]
+    carries = [_carries(model, c["static_rgb"]) for c in conditions]
+    carried: list[np.ndarray | None] = [None] * len(videos)  # (H, W, 3): the scene a video's next window inherits
     for round_ in range(max(len(v.starts) for v in videos)):
         windows: list[_Window] = []
         for index, (video, cond) in enumerate(zip(videos, conditions)):
             if round_ < len(video.starts):
                 start, window = video.starts[round_], video.window
-                streams = {**cond, "static_rgb": statics[index]}
-                stacked = torch.cat([to_unit_range(np.asarray(streams[n][start:start + window], np.uint8))
+                static = (cond["static_rgb"][start:start + window] if carried[index] is None
+                          else np.repeat(carried[index][None], window, axis=0))
+                stacked = torch.cat([to_unit_range(np.asarray(static if n == "static_rgb" else
+                                                              cond[n][start:start + window], np.uint8))
                                      for n in model.layout.required])[None]
                 z_like, cond_t = model.encode(torch.zeros(1, 3, window, *video.size, device=device),
                                               stacked.to(device))
@@ -69,24 +71,21 @@ def generate_batch(model: nn.Module, conditions: list[dict[str, np.ndarray]], st
                                        torch.randn(z_like.shape, generator=video.generator) * noise_scale))
         _sample_windows(model, windows, outputs, steps, guidance, max_batch)
         for w in windows:
-            starts = videos[w.video].starts
+            starts, cond = videos[w.video].starts, conditions[w.video]
             if carries[w.video] and round_ + 1 < len(starts):
                 frame = starts[round_ + 1] - 1  # the last frame generated before the next window
-                statics[w.video] = carried_scene(outputs[w.video][frame], conditions[w.video]["robot_rgb"][frame],
-                                                 statics[w.video][frame], len(statics[w.video]))
+                before = cond["static_rgb"][frame] if carried[w.video] is None else carried[w.video]
+                carried[w.video] = carried_scene(outputs[w.video][frame], cond["robot_rgb"][frame], before)
     return outputs
 
 
 CARRY_DILATE_PX = 2  # the rendered robot's mask grows by this much before its pixels are left out of a carried scene
 
 
-def carried_scene(frame: np.ndarray, robot_rgb: np.ndarray, static: np.ndarray, frames: int) -> np.ndarray:
-    """The static context (frames, H, W, 3) uint8 a window inherits: ``frame`` (H, W, 3), a generated frame, with
-    the pixels of the rendered robot ``robot_rgb`` (H, W, 3; non-black where the robot is) dilated by
-    ``CARRY_DILATE_PX`` taken from the previous ``static`` (H, W, 3) frame instead."""
-    mask = torch.from_numpy(np.ascontiguousarray(robot_rgb.max(axis=-1) > 0)).float()[None, None]
-    mask = F.max_pool2d(mask, 2 * CARRY_DILATE_PX + 1, stride=1, padding=CARRY_DILATE_PX)[0, 0].numpy() > 0
-    return np.repeat(np.where(mask[..., None], static, frame)[None], frames, axis=0)
+def carried_scene(frame: np.ndarray, robot_rgb: np.ndarray, static: np.ndarray) -> np.ndarray:
+    """The static frame (H, W, 3) uint8 a window inherits: ``frame``, a generated frame, with the pixels of the
+    rendered robot ``robot_rgb`` (on black) dilated by ``CARRY_DILATE_PX`` taken from the previous ``static``."""
+    return np.where(robot_mask(robot_rgb[None], CARRY_DILATE_PX)[0][..., None], static, frame)
 
 
 def _carries(model: nn.Module, static: np.ndarray) -> bool:

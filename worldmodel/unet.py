@@ -1,20 +1,21 @@
 """A small convolutional video U-Net whose output warps the static frame, places the robot and paints the rest.
 
-A strided stem halves the resolution; each level then applies residual blocks of a 3x3 convolution per frame and a kernel-3 convolution along time
-(factorised space-time, as in VDM), modulated (FiLM) by the noise level and an optional per-frame state.
+A strided stem halves the resolution; each level then applies residual blocks of a 3x3 convolution per frame
+and a kernel-3 convolution along time (factorised space-time, as in VDM), modulated (FiLM) by the noise level
+and an optional per-frame state.
 The noisy video, scaled by a gate learned from the noise level (nearly closed at first: at high noise levels
 it holds no information, and copying it paints the noise into the sample), and the conditioning streams
-(static RGB first, then the layout's rendered streams) enter on the channel axis, and enter again at full resolution in the head, so a rendered robot and the target
-share pixels, and neither sharp rendered edges nor the sharp content of a nearly clean input (low noise
-levels) need pass through the downsampled path.
+(static RGB first, then the layout's rendered streams) enter on the channel axis, and enter again at full
+resolution in the head, so a rendered robot and the target share pixels, and neither sharp rendered edges nor
+the sharp content of a nearly clean input (low noise levels) need pass through the downsampled path.
 
 The network does not paint the clean video directly. Its head gives, per pixel, a backward flow
 (in pixels, bounded by ``max_flow_px``) that warps the static frame, a robot opacity that blends in the
 rendered robot relit by a per-pixel colour gain and offset (the render's flat shading is not the scene's
 lighting), and a "new content" opacity with colour for what neither explains (disoccluded table, shadows):
 ``x0 = a_r relit(robot) + (1 - a_r) ((1 - a_n) warp(static, flow) + a_n rgb)``. A rigidly moved object
-or a relit robot is then a few numbers per pixel, and the background is copied exactly. Like the DiT it returns the flow
-velocity ``(z - x0_hat) / s`` (x-prediction), with ``s`` floored at ``MIN_SIGMA``.
+or a relit robot is then a few numbers per pixel, and the background is copied exactly. Like the DiT it returns
+the flow velocity ``(z - x0_hat) / s`` (x-prediction), with ``s`` floored at ``MIN_SIGMA``.
 """
 
 from __future__ import annotations
@@ -148,7 +149,8 @@ class VideoUNet(PixelSpaceModel):
         x0 = (1 - a_new) * warped + a_new * rgb_new
         if robot is not None and self.layout.streams[0] == "robot_rgb":
             # the rendered robot's pixels are where its mask is: non-black render
-            a_robot = torch.sigmoid(out[:, 2:3] + 2 * ROBOT_LOGIT * (robot.amax(dim=1, keepdim=True) > -0.99).to(z.dtype))
+            drawn = (robot.amax(dim=1, keepdim=True) > -0.99).to(z.dtype)
+            a_robot = torch.sigmoid(out[:, 2:3] + 2 * ROBOT_LOGIT * drawn)
             x0 = a_robot * relight(robot, out[:, 7:10], out[:, 10:13]) + (1 - a_robot) * x0
         return x0.view(batch, frames, 3, height, width).transpose(1, 2)
 
