@@ -39,8 +39,8 @@ variants; a last run without it finds their outputs and writes the report. `logg
 `logged_nominal` share one training run: give them to one process (`h2r train` refuses a run folder
 that another process is training).
 Full run (`--scale full`, docs/results.md): the data and model of examples/train_default_model.sh, 64 episodes of
-four embodiments at 128x224, 17-frame clips, the U-Net of examples/default_model.yaml at 400 steps per variant and
-1600 for `default` (hours on 2 CPU cores). `--scale v2` (docs/results_v2): 48 `panda_inspire` episodes at 64x112
+four embodiments at 128x224, 17-frame clips with the robot-free static context, the U-Net of
+examples/default_model.yaml at 400 steps per variant and its own 2000 for `default` (hours on 2 CPU cores). `--scale v2` (docs/results_v2): 48 `panda_inspire` episodes at 64x112
 and the `tiny` DiT, the experiment as it was before the shared scene module.
 `--verify` retrains variants from scratch into WORK/verify and reports whether the weights came out the same.
 `--quick`: 3 episodes at 32x48, 9-frame clips, a 1-block model and 10 steps (minutes; a smoke test).
@@ -187,6 +187,7 @@ class Scale:
     robot: str = "panda_inspire"  # `h2r simdata --robot`: one robot, or several separated by commas
     data_seeds: tuple[int, int] = (1, 2)  # simdata seeds of the training episodes and of the extra held-out ones
     default_factor: int = 3  # the `default` variant trains this many times the shared budget
+    static: str = "first_frame"  # `h2r prepare --static`: the static context of the clips
 
 
 # the scale of docs/results_v2 (before the shared scene module): one robot, 64x112, the tiny DiT
@@ -196,7 +197,8 @@ V2 = Scale(episodes=48, episode_frames=96, size="64x112", clip_frames=17, heldou
 # 128x224, the U-Net trained on crops), every variant at a quarter of that model's steps
 FULL = Scale(episodes=64, episode_frames=96, size="128x224", clip_frames=17, heldout=0.1,
              config="examples/default_model.yaml", steps=400, workers=2, test_episodes=16,
-             robot="panda_inspire,panda_allegro,panda_gripper,xarm7_inspire", data_seeds=(11, 12), default_factor=4)
+             robot="panda_inspire,panda_allegro,panda_gripper,xarm7_inspire", data_seeds=(11, 12), default_factor=5,
+             static="robot_free")
 QUICK = Scale(episodes=3, episode_frames=20, size="32x48", clip_frames=9, heldout=0.5, config="quick", steps=10,
               workers=1, test_episodes=1)
 SCALES = {"full": FULL, "v2": V2}
@@ -253,7 +255,8 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner,
         for signal in signals:
             clips = work / f"{prefix}clips_{signal}"
             runner.h2r(["prepare", str(episodes), "-o", str(clips), "--frames", str(scale.clip_frames),
-                        "--size", scale.size, "--signal", signal, "--heldout", str(heldout)], clips / SUMMARY_FILE)
+                        "--size", scale.size, "--signal", signal, "--heldout", str(heldout), "--static", scale.static],
+                       clips / SUMMARY_FILE)
     train_s: dict[str, float | None] = {}  # per finished run, from its checkpoint
     results: dict[str, dict[int, dict]] = {}
     test_results: dict[str, dict[int, dict]] = {}
