@@ -1,8 +1,8 @@
 """Grasp replay alone (no rendering, no world model): do retargeted grasps hold in physics, with and without
 the grasp terms (issue 22)?
 
-Each held-out simulated human clip is retargeted as ``h2r score`` retargets it (``h2r.retargeting.retarget_clip``)
-once without its object geometry (``off``, what ``h2r convert`` does) and once with it (``on``: the scene truth's
+Each held-out simulated human clip is retargeted as ``h2r score`` retargets it
+(``h2r.stages.retargeting.retarget_clip``) once without its object geometry (``off``, what ``h2r convert`` does) and once with it (``on``: the scene truth's
 objects, ``retarget.grasp``), and replayed in physics by ``h2r.sim.grasp_replay.replay_grasp``, the function
 ``h2r score`` uses. Rates: over the grasp-lift and pick-and-place clips (the issue's target) and, as ``h2r score``
 counts, over every clip in which the hand moves an object (pushes too).
@@ -40,8 +40,8 @@ def replay_clip(path: Path, robot: str, grasp: bool) -> dict:
     """One clip: retarget (with or without its objects) and replay; its record."""
     from h2r.formats.scene_truth import load_scene_truth
     from h2r.pipeline import load_input
-    from h2r.retargeting import retarget_clip
     from h2r.sim.grasp_replay import replay_grasp
+    from h2r.stages.retargeting import retarget_clip
 
     _, clip = load_input(path)
     truth = load_scene_truth(path, clip)

@@ -82,8 +82,8 @@ def measure_convert(clip: Path, out: Path) -> dict:
 
 def seam_comparison(num_frames: int = 600, robot: str = "panda_inspire") -> dict:
     """Retarget the example looped to ``num_frames`` whole and in the default windows; how far apart they are."""
-    from h2r.retargeting import default_config, keypoints_in_first_camera, retarget_clip, retargeter_for
     from h2r.robots import load_robot
+    from h2r.stages.retargeting import default_config, keypoints_in_first_camera, retarget_clip, retargeter_for
     from retarget.hand_frame import palm_poses
     from retarget.targets import hand_targets
     from retarget.trajectory import _second_difference, windows

@@ -22,8 +22,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from h2r.retargeting import default_config, retarget_spec  # noqa: E402
 from h2r.robots import load_robot  # noqa: E402
+from h2r.stages.retargeting import default_config, retarget_spec  # noqa: E402
 from retarget.hand_frame import palm_poses  # noqa: E402
 from retarget.placement import pose_from_xyz_rpy  # noqa: E402
 from retarget.report import mean_abs_jerk  # noqa: E402

@@ -32,9 +32,9 @@ import torch  # noqa: E402
 from dex_retargeting.optimizer import VectorOptimizer  # noqa: E402
 from dex_retargeting.robot_wrapper import RobotWrapper  # noqa: E402
 
-from h2r.retargeting import default_config, retarget_spec  # noqa: E402
 from h2r.robots import load_robot  # noqa: E402
 from h2r.robots.erd import erd_path  # noqa: E402
+from h2r.stages.retargeting import default_config, retarget_spec  # noqa: E402
 from retarget.hand_frame import palm_poses  # noqa: E402
 from retarget.placement import pose_from_xyz_rpy  # noqa: E402
 from retarget.retargeter import Retargeter  # noqa: E402

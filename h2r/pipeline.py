@@ -99,8 +99,8 @@ def load_input(path: str | os.PathLike, **loader_options: Any) -> tuple[str, Han
 
 def retarget_stage(clip: HandClip, cfg: ConvertConfig) -> tuple[Trajectory, dict[str, Any]]:
     """Hand keypoints → the robot's joint trajectory and the retargeting report."""
-    from h2r.retargeting import default_config, retarget_clip
     from h2r.robots import load_robot
+    from h2r.stages.retargeting import default_config, retarget_clip
 
     T_cam_base = None if cfg.T_cam_base is None else np.asarray(cfg.T_cam_base, dtype=np.float64)
     config = None if cfg.hand_scale is None else default_config(load_robot(cfg.robot), hand_scale=cfg.hand_scale)

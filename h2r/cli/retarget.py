@@ -84,8 +84,8 @@ def run(args: argparse.Namespace) -> int:
     from h2r.formats.scene_truth import SCENE_KEYS, load_scene_truth
     from h2r.formats.trajectory import save_trajectory
     from h2r.io import check_writable
-    from h2r.retargeting import default_config, retarget_clip
     from h2r.robots import load_robot
+    from h2r.stages.retargeting import default_config, retarget_clip
 
     if args.preview and not args.preview.lower().endswith((".png", ".mp4")):
         raise H2RError(f"{args.preview}: preview must be a .png or .mp4 file")

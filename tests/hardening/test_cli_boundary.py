@@ -35,7 +35,7 @@ def test_an_os_error_on_an_output_is_one_line_naming_the_file(error, words, caps
 
 
 def test_an_unwritable_output_folder_is_refused_before_any_work(capsys, monkeypatch, tmp_path):
-    import h2r.retargeting as retargeting
+    import h2r.stages.retargeting as retargeting
 
     monkeypatch.setattr(os, "access", lambda path, mode: False)  # as for a read-only folder (tests run as root)
     monkeypatch.setattr(retargeting, "retarget_clip", lambda *a, **k: pytest.fail("retargeted before the check"))
@@ -45,7 +45,7 @@ def test_an_unwritable_output_folder_is_refused_before_any_work(capsys, monkeypa
 
 
 def test_an_output_below_a_file_is_refused_before_any_work(capsys, monkeypatch, tmp_path):
-    import h2r.retargeting as retargeting
+    import h2r.stages.retargeting as retargeting
 
     (tmp_path / "file").write_text("")
     monkeypatch.setattr(retargeting, "retarget_clip", lambda *a, **k: pytest.fail("retargeted before the check"))

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from h2r.formats.hand_clip import load_hand_clip
-from h2r.retargeting import default_config, keypoints_in_first_camera, retarget_clip, retargeter_for
 from h2r.robots import load_robot
+from h2r.stages.retargeting import default_config, keypoints_in_first_camera, retarget_clip, retargeter_for
 from retarget.hand_frame import palm_poses
 from retarget.spec import SEAM_FRAMES
 from retarget.targets import hand_targets

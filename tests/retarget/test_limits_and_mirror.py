@@ -74,8 +74,8 @@ def test_automatic_placement_reaches_the_clip(retargeter, clip):
 
 
 def test_mirrored_clip_gives_mirrored_wrist_motion(smooth_qs):
-    from h2r.retargeting import retarget_spec
     from h2r.robots import load_robot
+    from h2r.stages.retargeting import retarget_spec
 
     right, left = load_robot("panda_inspire"), load_robot("panda_inspire_left")
     rt_right, rt_left = Retargeter(right.model, retarget_spec(right)), Retargeter(left.model, retarget_spec(left))

@@ -18,8 +18,8 @@ T_CAM_BASE = pose_from_xyz_rpy([0.1, 0.45, 1.1, -np.pi / 2, 0.0, 0.3])
 
 @pytest.fixture(scope="module")
 def keypoints():
-    from h2r.retargeting import retargeter_for
     from h2r.robots import load_robot
+    from h2r.stages.retargeting import retargeter_for
     from retarget.synthetic import keypoints_from_robot
 
     robot = load_robot("panda_inspire")
@@ -91,7 +91,7 @@ def test_bad_options_are_one_line_exit_2_and_no_output(tmp_path, keypoints, caps
 
 
 def test_moving_camera_clip_keeps_the_base_fixed_in_the_world(keypoints):
-    from h2r.retargeting import retarget_clip
+    from h2r.stages.retargeting import retarget_clip
     from retarget.placement import pose_from_xyz_rpy as pose
 
     T_world_cam = np.array([pose([0.02 * t, -0.01 * t, 0.0, 0.0, 0.01 * t, 0.02 * t]) for t in range(len(keypoints))])

@@ -54,8 +54,8 @@ def test_round_trip_panda_allegro_from_urdfs(mode, panda_allegro_model, smooth_q
 
 @pytest.mark.parametrize("name", registered_robot_names())
 def test_round_trip_every_registered_robot(name, smooth_qs):
-    from h2r.retargeting import retarget_spec
     from h2r.robots import load_robot
+    from h2r.stages.retargeting import retarget_spec
 
     robot = load_robot(name)
     check_round_trip(robot.model, retarget_spec(robot), smooth_qs, "trajectory", seed=1)
