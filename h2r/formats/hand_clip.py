@@ -9,15 +9,20 @@ In memory (`HandClip`):
   (0 = invalid), ``hand_mask`` (T, H, W) bool.
 - ``side`` ``"right"`` or ``"left"``; ``T_world_cam`` (T, 4, 4) camera poses (identity for a static
   camera); ``text`` a scene description.
+- optional, for a two-hand clip: ``second_keypoints`` (T, 21, 3), the other hand in the same frame and order
+  (NaN where unseen), and ``second_side``, its side (the opposite of ``side``; on input, None means that).
+  Either hand may be unseen in any frame, but some frame must show one. ``hand_mask`` covers both hands.
 
 On disk (``.npz``, no pickled objects): the same names, except that depth is stored compactly as
 ``depth_mm`` (T, H, W) uint16 millimetres, 0 = invalid (1 mm resolution, at most 65.535 m; farther or
 non-finite depth becomes 0). A hand-written file may instead hold ``depth`` as float metres.
-``side`` and ``text`` are 0-d unicode arrays, ``fps`` a 0-d float, ``image_size`` (2,) int.
+``side``, ``second_side`` and ``text`` are 0-d unicode arrays, ``fps`` a 0-d float, ``image_size`` (2,) int. A
+one-hand clip has no ``second_*`` arrays.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 from typing import Any
@@ -51,10 +56,14 @@ class HandClip:
     side: str = "right"
     T_world_cam: np.ndarray | None = None  # (T, 4, 4); None on input means a static camera
     text: str = ""
+    second_keypoints: np.ndarray | None = None  # (T, 21, 3) the other hand (two-hand clips), NaN = unseen
+    second_side: str | None = None  # its side, the opposite of ``side``; None on input: that opposite
 
     def __post_init__(self) -> None:
-        keypoints = _keypoints(self.keypoints)
+        keypoints = _keypoints(self.keypoints, "keypoints")
         num_frames = keypoints.shape[0]
+        second, second_side = _second_hand(self.second_keypoints, self.second_side, _side(self.side), num_frames)
+        _require_seen(keypoints if second is None else np.concatenate([keypoints, second], axis=1))
         height, width = _image_size(self.image_size)
         fields: dict[str, Any] = {
             "keypoints": keypoints,
@@ -67,6 +76,8 @@ class HandClip:
             "side": _side(self.side),
             "T_world_cam": _poses(self.T_world_cam, num_frames),
             "text": str(self.text),
+            "second_keypoints": second,
+            "second_side": second_side,
         }
         for name, value in fields.items():
             object.__setattr__(self, name, value)
@@ -79,6 +90,29 @@ class HandClip:
     def visible(self) -> np.ndarray:
         """(T,) bool: frames where every keypoint is seen."""
         return np.isfinite(self.keypoints).all(axis=(1, 2))
+
+    @property
+    def is_bimanual(self) -> bool:
+        """Whether the clip holds two hands."""
+        return self.second_keypoints is not None
+
+    @property
+    def hands(self) -> dict[str, np.ndarray]:
+        """``{side: keypoints (T, 21, 3)}`` of every hand in the clip (one or two)."""
+        hands = {self.side: self.keypoints}
+        if self.second_keypoints is not None:
+            hands[self.second_side] = self.second_keypoints
+        return hands
+
+    def one_hand(self, side: str) -> HandClip:
+        """This clip with only its ``side`` hand (what ``--hand left|right`` picks); one-line error if it is absent."""
+        hands = self.hands
+        if _side(side) not in hands:
+            raise H2RError(f"the clip has no {side} hand (it holds {' and '.join(hands)}); pick "
+                           f"{' or '.join(hands)}")
+        if not np.isfinite(hands[side]).any():
+            raise H2RError(f"the clip's {side} hand is never seen; pick the other hand")
+        return dataclasses.replace(self, keypoints=hands[side], side=side, second_keypoints=None, second_side=None)
 
 
 def load_hand_clip(path: str | os.PathLike, frames_on_disk: bool = False) -> HandClip:
@@ -93,7 +127,10 @@ def load_hand_clip(path: str | os.PathLike, frames_on_disk: bool = False) -> Han
     if missing:
         raise H2RError(f"{path}: not a hand clip, missing {', '.join(missing)} "
                        "(a hand clip holds keypoints, fps, K, image_size and optional rgb, depth_mm, "
-                       "hand_mask, side, T_world_cam, text)")
+                       "hand_mask, side, T_world_cam, text, second_keypoints, second_side)")
+    if "second_side" in arrays and "second_keypoints" not in arrays:
+        raise H2RError(f"{path}: second_side is given without second_keypoints; a two-hand clip needs both "
+                       "(or drop second_side for a one-hand clip)")
     if "depth_mm" in arrays:
         depth_mm = arrays["depth_mm"]
         stored = depth_mm.stored_dtype if isinstance(depth_mm, DiskFrames) else depth_mm.dtype
@@ -114,6 +151,8 @@ def load_hand_clip(path: str | os.PathLike, frames_on_disk: bool = False) -> Han
             side=_string(arrays.get("side", np.array("right")), "side"),
             T_world_cam=arrays.get("T_world_cam"),
             text=_string(arrays.get("text", np.array("")), "text"),
+            second_keypoints=arrays.get("second_keypoints"),
+            second_side=_string(arrays["second_side"], "second_side") if "second_side" in arrays else None,
         )
     except H2RError as exc:
         raise H2RError(f"{path}: {exc}") from None
@@ -141,6 +180,9 @@ def hand_clip_arrays(clip: HandClip) -> dict[str, Any]:
         arrays["depth_mm"] = depth_to_mm(clip.depth)
     if clip.hand_mask is not None:
         arrays["hand_mask"] = clip.hand_mask
+    if clip.second_keypoints is not None:
+        arrays["second_keypoints"] = clip.second_keypoints
+        arrays["second_side"] = np.array(clip.second_side)
     return arrays
 
 
@@ -151,27 +193,48 @@ def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
     return depth_mm.astype(np.uint16)
 
 
-def _keypoints(keypoints: Any) -> np.ndarray:
+def _keypoints(keypoints: Any, name: str) -> np.ndarray:
     keypoints = np.asarray(keypoints)
     if keypoints.ndim != 3 or keypoints.shape[1:] != (NUM_KEYPOINTS, 3):
-        raise H2RError(f"keypoints must have shape (T, 21, 3), got {keypoints.shape}")
+        raise H2RError(f"{name} must have shape (T, 21, 3), got {keypoints.shape}")
     if keypoints.shape[0] == 0:
         raise H2RError("the clip is empty (0 frames); a hand clip needs at least one frame")
-    keypoints = _real(keypoints, "keypoints")
+    keypoints = _real(keypoints, name)
     if np.isinf(keypoints).any():
-        raise H2RError("keypoints contain infinite values; mark unseen keypoints with NaN")
+        raise H2RError(f"{name} contain infinite values; mark unseen keypoints with NaN")
     seen = keypoints[np.isfinite(keypoints)]
-    if seen.size == 0:
-        raise H2RError("no frame has a visible hand (all keypoints are NaN)")
-    if np.abs(seen).max() > MAX_KEYPOINT_DISTANCE_M:
-        raise H2RError(f"keypoint coordinates reach {np.abs(seen).max():.1f}, beyond "
+    if seen.size and np.abs(seen).max() > MAX_KEYPOINT_DISTANCE_M:
+        raise H2RError(f"{name} coordinates reach {np.abs(seen).max():.1f}, beyond "
                        f"{MAX_KEYPOINT_DISTANCE_M:g} m; they look like millimetres, divide by 1000")
     behind = np.nonzero((keypoints[..., 2] <= 0).any(axis=1))[0]  # NaN compares False: unseen points pass
     if behind.size:
-        raise H2RError(f"keypoints at or behind the camera (z <= 0) in {behind.size} frames (first: frame "
+        raise H2RError(f"{name} at or behind the camera (z <= 0) in {behind.size} frames (first: frame "
                        f"{behind[0]}, z = {np.nanmin(keypoints[behind[0], :, 2]):.3f} m); keypoints are in the "
                        "OpenCV camera frame (z forward, metres): check the frame and its sign, or mark them NaN")
     return keypoints
+
+
+def _require_seen(keypoints: np.ndarray) -> None:
+    if not np.isfinite(keypoints).any():
+        raise H2RError("no frame has a visible hand (all keypoints are NaN)")
+
+
+def _second_hand(keypoints: Any, side: Any, first_side: str, num_frames: int) -> tuple[np.ndarray | None, str | None]:
+    """The validated second hand and its side (the opposite of ``first_side``), or ``(None, None)``."""
+    other = SIDES[1 - SIDES.index(first_side)]
+    if keypoints is None:
+        if side is not None:
+            raise H2RError("second_side is given without second_keypoints; a two-hand clip needs both")
+        return None, None
+    keypoints = _keypoints(keypoints, "second_keypoints")
+    if keypoints.shape[0] != num_frames:
+        raise H2RError(f"second_keypoints have {keypoints.shape[0]} frames but keypoints {num_frames}; both hands "
+                       "need one row per frame (NaN where a hand is unseen)")
+    side = other if side is None else _side(side)
+    if side != other:
+        raise H2RError(f"both hands are {side}; a two-hand clip holds a right and a left hand "
+                       f"(set second_side to {other!r}, or side)")
+    return keypoints, side
 
 
 def check_hand_geometry(clip: HandClip, source: str = "") -> None:
