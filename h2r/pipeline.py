@@ -14,7 +14,6 @@ into place), so a failure in a late stage leaves no partial output behind.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import os
 import time
 from collections.abc import Callable
@@ -35,8 +34,8 @@ from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
 from h2r.output_folder import COMPOSITE, OVERLAY, PREVIEW, REPORT, ROBOT_VIDEO, STREAMS, TRAJECTORY
 from h2r.render_bundle import BundleRenderer, render_bundle
-from h2r.robots import load_robot
 from h2r.sampler import Sampler, local_sampler
+from h2r.stages.nominalization import nominalize_stage
 
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parents[1] / "checkpoints" / "default"
 COMPOSITE_DEPTH_TOLERANCE_M = 0.01
@@ -106,17 +105,6 @@ def retarget_stage(clip: HandClip, cfg: ConvertConfig) -> tuple[Trajectory, dict
     config = None if cfg.hand_scale is None else default_config(load_robot(cfg.robot), hand_scale=cfg.hand_scale)
     trajectory, result = retarget_clip(clip, cfg.robot, mode=cfg.mode, T_cam_base=T_cam_base, config=config)
     return trajectory, result.report
-
-
-def nominalize_stage(trajectory: Trajectory) -> tuple[Trajectory, dict[str, Any]]:
-    """Replay the joint targets through the robot-only controller: a physically trackable trajectory."""
-    from h2r.sim.nominal import nominal_trajectory
-
-    robot = load_robot(trajectory.robot)
-    q = nominal_trajectory(robot, trajectory.q, trajectory.fps, trajectory.q[0])
-    deviation = np.abs(q - trajectory.q)
-    report = {"max_deviation_rad": float(deviation.max()), "mean_deviation_rad": float(deviation.mean())}
-    return dataclasses.replace(trajectory, q=q), report
 
 
 def render_stage(trajectory: Trajectory, clip: HandClip, size: tuple[int, int] | None = None,

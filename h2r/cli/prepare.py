@@ -8,7 +8,7 @@ from h2r.cli._common import parse_size, progress_bar
 from h2r.conventions import FRAMES, HEIGHT, WIDTH
 from h2r.lazy import LazyTuple
 
-SIGNALS = LazyTuple("h2r.sim.nominal", "SIGNALS")  # both modules import MuJoCo
+SIGNALS = LazyTuple("h2r.stages.nominalization", "SIGNALS")  # both modules import MuJoCo
 STATIC_CONTEXTS = LazyTuple("h2r.sim.context", "STATIC_CONTEXTS")
 
 

@@ -1,1 +1,1 @@
-"""The MuJoCo table-top simulator: scenes, scripted tasks, episodes, and nominalization."""
+"""The MuJoCo table-top simulator: scenes, scripted tasks and episodes."""

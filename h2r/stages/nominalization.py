@@ -1,4 +1,5 @@
-"""Nominalization: the motion an action sequence produces through the robot's own controller, scene-free.
+"""Nominalization (the paper's ``Φ_R``): the motion an action sequence produces through the robot's own controller,
+scene-free.
 
 The actions are replayed from the clip-start state in a robot-only MuJoCo world (no table, no objects),
 with the same actuators, limits and physics step as the robot's episodes. In free space the result agrees
@@ -7,11 +8,14 @@ with the logged states; where the robot touched the scene the two differ.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import mujoco
 import numpy as np
 
+from h2r.formats.trajectory import Trajectory
+from h2r.robots import load_robot
 from h2r.sim.binding import RobotBinding, substeps
 from h2r.sim.scene import ROBOT_PREFIX, attach_robot
 
@@ -53,3 +57,12 @@ def nominal_trajectory(robot: Any, actions: np.ndarray, fps: float, q_start: np.
 def raw_trajectory(robot: Any, actions: np.ndarray) -> np.ndarray:
     """The targets themselves, clipped to the joint limits (the paper's raw-action ablation)."""
     return np.clip(actions, robot.q_lower, robot.q_upper)
+
+
+def nominalize_stage(trajectory: Trajectory) -> tuple[Trajectory, dict[str, Any]]:
+    """Replay the joint targets through the robot-only controller: a physically trackable trajectory."""
+    robot = load_robot(trajectory.robot)
+    q = nominal_trajectory(robot, trajectory.q, trajectory.fps, trajectory.q[0])
+    deviation = np.abs(q - trajectory.q)
+    report = {"max_deviation_rad": float(deviation.max()), "mean_deviation_rad": float(deviation.mean())}
+    return dataclasses.replace(trajectory, q=q), report

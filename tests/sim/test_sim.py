@@ -7,7 +7,7 @@ import pytest
 
 from h2r.robots import load_robot
 from h2r.sim.episode import EpisodeConfig, generate_episode
-from h2r.sim.nominal import nominal_trajectory, raw_trajectory
+from h2r.stages.nominalization import nominal_trajectory, raw_trajectory
 
 ROBOT = "panda_gripper"
 
