@@ -26,8 +26,8 @@ import mujoco
 import numpy as np
 
 from h2r.cli._common import parse_size
-from h2r.robot_streams import render_robot_streams, robot_parts
 from h2r.robots import load_robot
+from h2r.stages.robot_rendering import render_robot_streams, robot_parts
 from render import Camera, look_at
 
 RESULTS = Path(__file__).parent / "results" / "render_speed.json"

@@ -16,8 +16,8 @@ from h2r.formats.streams import StreamsBundle
 from h2r.formats.trajectory import Trajectory
 from h2r.images import resize_frames
 from h2r.render_bundle import check_joint_names
-from h2r.robot_streams import render_robot_streams
 from h2r.robots import Robot, load_robot
+from h2r.stages.robot_rendering import render_robot_streams
 from render import Camera
 from render.depth import encode_depth
 

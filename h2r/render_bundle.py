@@ -11,8 +11,8 @@ from h2r.errors import H2RError
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsBundle
 from h2r.formats.trajectory import Trajectory
-from h2r.robot_streams import render_robot_streams, robot_parts, segment_links
 from h2r.robots import Robot, load_robot
+from h2r.stages.robot_rendering import render_robot_streams, robot_parts, segment_links
 from h2r.static_context import build_static_context, chunks, clip_camera, is_moving
 
 

@@ -19,8 +19,8 @@ from h2r.formats.hand_clip import HandClip
 from h2r.formats.trajectory import Trajectory
 from h2r.formats.video import write_mp4
 from h2r.io import atomic_file
-from h2r.robot_streams import camera_poses_of_base
 from h2r.robots import Robot
+from h2r.stages.robot_rendering import camera_poses_of_base
 
 BONES = [(0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (0, 9), (9, 10), (10, 11), (11, 12),
          (0, 13), (13, 14), (14, 15), (15, 16), (0, 17), (17, 18), (18, 19), (19, 20), (5, 9), (9, 13), (13, 17)]

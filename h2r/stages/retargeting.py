@@ -2,7 +2,7 @@
 
 A clip is retargeted in its first frame's camera: ``T_cam_base`` is the base in that camera, and with
 a moving camera (``clip.T_world_cam``) the base stays fixed in the world
-(``h2r.robot_streams.camera_poses_of_base`` gives it per frame).
+(``h2r.stages.robot_rendering.camera_poses_of_base`` gives it per frame).
 
 Per-robot weight defaults live in :data:`CONFIG_OVERRIDES` (keyed by the robot's hand name).
 

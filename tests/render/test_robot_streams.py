@@ -13,8 +13,8 @@ from h2r.cli import main
 from h2r.formats.hand_clip import load_hand_clip
 from h2r.formats.streams import load_streams
 from h2r.formats.trajectory import Trajectory, save_trajectory
-from h2r.robot_streams import camera_poses_of_base, render_robot_streams, segment_links
 from h2r.robots import load_robot
+from h2r.stages.robot_rendering import camera_poses_of_base, render_robot_streams, segment_links
 from render import Camera, look_at, part_from_trimesh
 
 EXAMPLE_CLIP = "examples/hand_clip.npz"

@@ -7,10 +7,10 @@ import pytest
 from conftest import simulated_clip
 
 from h2r.pipeline import COMPOSITE_DEPTH_TOLERANCE_M, ConvertConfig, render_stage, retarget_stage
-from h2r.robot_streams import camera_poses_of_base
 from h2r.robots import load_robot
 from h2r.score import object_pixels, video_scores
 from h2r.sim.ground_truth import render_ground_truth
+from h2r.stages.robot_rendering import camera_poses_of_base
 from render import Camera
 from render.static import dilate
 from worldmodel.metrics import PSNR_CAP_DB

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from h2r.robot_streams import render_robot_streams
 from h2r.robots import load_robot
 from h2r.sim.episode import EpisodeConfig, generate_episode
+from h2r.stages.robot_rendering import render_robot_streams
 from render import Camera
 
 

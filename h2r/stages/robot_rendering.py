@@ -1,4 +1,4 @@
-"""Robot streams from a trajectory: a registry ``Robot`` + ``q (T, nq)`` + camera → ``RobotStreams``.
+"""Robot rendering (the paper's ``Π_R``): a registry ``Robot`` + ``q (T, nq)`` + camera → ``RobotStreams``.
 
 The robot's visual meshes are simplified once (99% of the surface within 2 mm for arm links and 0.5 mm
 for the hand or gripper, see ``render.mesh.simplify``; measured against ray casting of the original
