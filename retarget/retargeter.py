@@ -20,13 +20,26 @@ from retarget.per_frame import PerFrameSolver
 from retarget.placement import UP_CAM, Workspace, arm_workspace, candidate_base_poses, unreachable_frames
 from retarget.report import Reporter
 from retarget.spec import SIDES, RetargetConfig, RetargetSpec
-from retarget.targets import hand_targets
+from retarget.targets import HandTargets, hand_targets
 from retarget.trajectory import SOLVED, TrajectorySolver
 
 MODES = ("trajectory", "per-frame")
 PLACEMENT_FRAMES = 9  # frames of a clip tried with each candidate base pose
 PLACEMENT_ITERATIONS = 30
 MAX_KEYPOINT_M = 5.0  # keypoints farther than this from the camera are almost surely millimetres
+
+
+@dataclass(frozen=True)
+class ObservedHand:
+    """A clip's hand as one robot sees it: keypoints on the robot's side, palm poses, scale, warnings so far."""
+
+    keypoints: np.ndarray  # (T, 21, 3) camera frame, metres, NaN = unseen (mirrored to the robot's side)
+    fps: float
+    T_cam_palm: np.ndarray  # (T, 4, 4), NaN where not valid
+    valid: np.ndarray  # (T,) bool: every keypoint the robot needs is seen
+    scale: HandScale
+    mirror_fingers: bool  # a hand of the other side drives the robot hand in place
+    warnings: list[str]  # appended to by later steps
 
 
 @dataclass(frozen=True)
@@ -111,14 +124,39 @@ class Retargeter:
         """
         if mode not in MODES:
             raise RetargetError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
+        start = time.perf_counter()
+        hand = self.observe(keypoints, fps, side, bool(objects))
+        if T_cam_base is None and self.spec.has_arm:
+            candidates, costs = self.placement_candidates(hand, up_cam, table_height_m)
+            T_cam_base = candidates[int(np.argmin(costs))]
+        T_cam_base = self._base_pose(hand, T_cam_base)
+        targets, unreachable = self.targets(hand, T_cam_base, objects)
+        per_frame, trajectory = self.solvers(bool(objects))
+        q = per_frame.solve(targets, fps, self.config.velocity_limits, self.spec.q_rest,
+                            self.config.previous, self.config.max_iterations, self.config.tolerance)
+        ipopt = None
+        if mode == "trajectory":
+            q, ipopt = trajectory.solve(targets, fps, q)
+            if ipopt["status"] not in SOLVED:
+                hand.warnings.append(f"IPOPT did not converge ({ipopt['status']}); the result may be less smooth or "
+                                     "accurate")
+        report = self.reporter.report(q, targets, fps, mode, time.perf_counter() - start, hand.warnings, unreachable,
+                                      hand.scale)
+        report["ipopt"] = ipopt
+        report["grasp"] = self.reporter.grasp_report(q, targets, [o.name for o in objects], self.config)
+        return RetargetResult(q=q, T_cam_base=T_cam_base, report=report)
+
+    def observe(self, keypoints: np.ndarray, fps: float, side: str, mirror_fingers_only: bool = False) -> ObservedHand:
+        """The clip's hand as this robot sees it (mirrored to the robot's side if need be), its palm poses and
+        scale; one-line errors for bad input. ``mirror_fingers_only``: a hand of the other side keeps its place
+        and only its fingers are mirrored (grasping objects)."""
         if side not in SIDES:
             raise RetargetError(f"unknown side {side!r}; choose 'right' or 'left'")
         if not fps > 0:
             raise RetargetError(f"fps is {fps}; it must be positive")
         keypoints = check_keypoints(keypoints)
-        start = time.perf_counter()
         warnings: list[str] = []
-        mirror_fingers = self.spec.side is not None and side != self.spec.side and bool(objects)
+        mirror_fingers = self.spec.side is not None and side != self.spec.side and mirror_fingers_only
         if mirror_fingers:
             warnings.append(f"a {side} hand drives a {self.spec.side} robot hand in place (the clip has object "
                             "geometry): the palm follows the hand, the fingers are mirrored")
@@ -135,67 +173,53 @@ class Retargeter:
         if (~valid).any():
             warnings.append(f"{int((~valid).sum())} of {len(valid)} frames have no hand; bridged by smoothness")
         scale = self.hand_scale(keypoints, T_cam_palm, valid)
-        T_cam_base = self._base_pose(keypoints, T_cam_palm, valid, fps, T_cam_base, up_cam, table_height_m,
-                                     scale.value, mirror_fingers)
-        targets = hand_targets(keypoints, T_cam_palm, valid, T_cam_base, self.spec, self.config, scale.value,
-                               mirror_fingers)
-        if objects:
-            targets = dataclasses.replace(targets, grasp=grasp_targets(keypoints, valid, list(objects), T_cam_base,
-                                                                       targets.R_base_palm, self.spec, self.config,
-                                                                       fps))
-        per_frame, trajectory = self.solvers(bool(objects))
-        unreachable = (unreachable_frames(targets.wrist_base, valid, self.workspace) if self.spec.has_arm
-                       else np.zeros(len(valid), dtype=bool))
-        if unreachable.any():
-            warnings.append(f"{int(unreachable.sum())} frames put the wrist beyond 95% of the arm's reach; "
-                            "expect large wrist errors there (try another --base-pose)")
-        q = per_frame.solve(targets, fps, self.config.velocity_limits, self.spec.q_rest,
-                            self.config.previous, self.config.max_iterations, self.config.tolerance)
-        ipopt = None
-        if mode == "trajectory":
-            q, ipopt = trajectory.solve(targets, fps, q)
-            if ipopt["status"] not in SOLVED:
-                warnings.append(f"IPOPT did not converge ({ipopt['status']}); the result may be less smooth or accurate")
-        report = self.reporter.report(q, targets, fps, mode, time.perf_counter() - start, warnings, unreachable,
-                                      scale)
-        report["ipopt"] = ipopt
-        report["grasp"] = self.reporter.grasp_report(q, targets, [o.name for o in objects], self.config)
-        return RetargetResult(q=q, T_cam_base=T_cam_base, report=report)
+        return ObservedHand(keypoints, fps, T_cam_palm, valid, scale, mirror_fingers, warnings)
 
-    def _best_base_pose(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray, fps: float,
-                        up_cam: np.ndarray, table_height_m: float | None, scale: float,
-                        mirror_fingers: bool) -> np.ndarray:
-        """The candidate base pose whose quick per-frame fit of a few frames is best (velocity limits
-        scaled to the frames' spacing)."""
-        visible = np.flatnonzero(valid)
+    def targets(self, hand: ObservedHand, T_cam_base: np.ndarray, objects: Sequence[ObjectGeometry] = ()
+                ) -> tuple[HandTargets, np.ndarray]:
+        """``(targets, unreachable (T,) bool)`` of ``hand`` for a robot standing at ``T_cam_base``; warns (in
+        ``hand.warnings``) about frames beyond the arm's reach."""
+        targets = hand_targets(hand.keypoints, hand.T_cam_palm, hand.valid, T_cam_base, self.spec, self.config,
+                               hand.scale.value, hand.mirror_fingers)
+        if objects:
+            targets = dataclasses.replace(targets, grasp=grasp_targets(hand.keypoints, hand.valid, list(objects),
+                                                                       T_cam_base, targets.R_base_palm, self.spec,
+                                                                       self.config, hand.fps))
+        unreachable = (unreachable_frames(targets.wrist_base, hand.valid, self.workspace) if self.spec.has_arm
+                       else np.zeros(len(hand.valid), dtype=bool))
+        if unreachable.any():
+            hand.warnings.append(f"{int(unreachable.sum())} frames put the wrist beyond 95% of the arm's reach; "
+                                 "expect large wrist errors there (try another --base-pose)")
+        return targets, unreachable
+
+    def placement_candidates(self, hand: ObservedHand, up_cam: np.ndarray = UP_CAM,
+                             table_height_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(T_cam_base (N, 4, 4), cost (N,))``: candidate base poses and the cost of a quick per-frame fit of a
+        few of the hand's frames from each (velocity limits scaled to the frames' spacing)."""
+        visible = np.flatnonzero(hand.valid)
         frames = visible[np.linspace(0, len(visible) - 1, min(PLACEMENT_FRAMES, len(visible))).astype(int)]
-        spacing_s = max(float(np.diff(frames).max()) if len(frames) > 1 else 1.0, 1.0) / fps
+        spacing_s = max(float(np.diff(frames).max()) if len(frames) > 1 else 1.0, 1.0) / hand.fps
         sub_valid = np.ones(len(frames), dtype=bool)
-        best, best_cost = None, np.inf
-        for T_cam_base in candidate_base_poses(T_cam_palm, valid, self.workspace, up_cam, table_height_m):
-            targets = hand_targets(keypoints[frames], T_cam_palm[frames], sub_valid, T_cam_base, self.spec,
-                                   self.config, scale, mirror_fingers)
+        candidates = candidate_base_poses(hand.T_cam_palm, hand.valid, self.workspace, up_cam, table_height_m)
+        costs = []
+        for T_cam_base in candidates:
+            targets = hand_targets(hand.keypoints[frames], hand.T_cam_palm[frames], sub_valid, T_cam_base, self.spec,
+                                   self.config, hand.scale.value, hand.mirror_fingers)
             q = self.per_frame.solve(targets, 1.0 / spacing_s, self.config.velocity_limits, self.spec.q_rest,
                                      self.config.previous, PLACEMENT_ITERATIONS, self.config.tolerance,
                                      first_frame_starts=1)
-            cost = self.per_frame.total_cost(q, targets)
-            if cost < best_cost:
-                best, best_cost = T_cam_base, cost
-        return best
+            costs.append(self.per_frame.total_cost(q, targets))
+        return candidates, np.array(costs)
 
-    def _base_pose(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray, fps: float,
-                   T_cam_base: np.ndarray | None, up_cam: np.ndarray, table_height_m: float | None,
-                   scale: float, mirror_fingers: bool) -> np.ndarray:
+    def _base_pose(self, hand: ObservedHand, T_cam_base: np.ndarray | None) -> np.ndarray:
+        """``T_cam_base`` checked, or for a hand without an arm, the pose that holds the palm at the first frame's."""
         if T_cam_base is not None:
             T_cam_base = np.asarray(T_cam_base, dtype=float)
             if T_cam_base.shape != (4, 4) or not np.allclose(T_cam_base[:3, :3] @ T_cam_base[:3, :3].T,
                                                               np.eye(3), atol=1e-6):
                 raise RetargetError("T_cam_base must be a 4x4 rigid transform (orthonormal rotation)")
             return T_cam_base
-        if self.spec.has_arm:
-            return self._best_base_pose(keypoints, T_cam_palm, valid, fps, up_cam, table_height_m, scale,
-                                        mirror_fingers)
         R_ee, p_ee = (np.array(x) for x in self.kin.frame_pose(self.spec.ee_frame)(self.spec.q_rest))
         T_base_ee = np.eye(4)
         T_base_ee[:3, :3], T_base_ee[:3, 3] = R_ee, p_ee.ravel()
-        return T_cam_palm[np.flatnonzero(valid)[0]] @ np.linalg.inv(T_base_ee)
+        return hand.T_cam_palm[np.flatnonzero(hand.valid)[0]] @ np.linalg.inv(T_base_ee)
