@@ -17,7 +17,7 @@ from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsBundle
 from h2r.images import resize_frames
 from h2r.pipeline import composite_video
-from h2r.static_context import chunks, clip_frames, is_moving
+from h2r.stages.static_context import chunks, clip_frames, is_moving
 from render.static import OpenCVInpainter, dilate
 
 HAND_DILATE_PX = 4  # as the clean plate grows the hand mask

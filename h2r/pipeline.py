@@ -230,7 +230,7 @@ def _render_outputs(out: Path, clip: HandClip, trajectory: Trajectory, size: tup
     (`h2r.output_folder`), holding one chunk's frames at a time; returns the render report. Adds the render and overlay
     timings to ``timings``."""
     from h2r.overlay import overlay_video
-    from h2r.static_context import chunks
+    from h2r.stages.static_context import chunks
 
     start, overlay_s = time.perf_counter(), 0.0
     renderer = BundleRenderer(trajectory, clip, size)

@@ -13,7 +13,7 @@ from h2r.formats.streams import StreamsBundle
 from h2r.formats.trajectory import Trajectory
 from h2r.robots import Robot, load_robot
 from h2r.stages.robot_rendering import render_robot_streams, robot_parts, segment_links
-from h2r.static_context import build_static_context, chunks, clip_camera, is_moving
+from h2r.stages.static_context import build_static_context, chunks, clip_camera, is_moving
 
 
 def check_joint_names(trajectory: Trajectory, robot: Robot) -> None:

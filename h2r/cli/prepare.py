@@ -9,7 +9,7 @@ from h2r.conventions import FRAMES, HEIGHT, WIDTH
 from h2r.lazy import LazyTuple
 
 SIGNALS = LazyTuple("h2r.stages.nominalization", "SIGNALS")  # both modules import MuJoCo
-STATIC_CONTEXTS = LazyTuple("h2r.sim.context", "STATIC_CONTEXTS")
+STATIC_CONTEXTS = LazyTuple("h2r.stages.static_context", "STATIC_CONTEXTS")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

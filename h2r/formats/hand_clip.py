@@ -256,7 +256,7 @@ def check_hand_geometry(clip: HandClip, source: str = "") -> None:
 def require_scene_images(clip: HandClip) -> None:
     """Refuse, before any work, a clip that `h2r convert` cannot render a scene for: no rgb frames (a
     keypoints-only clip), or a moving camera without depth."""
-    from h2r.static_context import is_moving
+    from h2r.stages.static_context import is_moving
 
     if clip.rgb is None:
         raise H2RError("the clip has no rgb frames, which the static scene context is made from; use a clip with "

@@ -11,7 +11,7 @@ geoms), ``c.object_seg (T, H, W) uint8`` (``k + 1`` where object k is seen, 0 el
 ``c.T_world_cam (T, 4, 4)`` and ``c.T_cam_base (T, 4, 4)`` (OpenCV), ``c.static_rgb (S, H, W, 3)`` and
 ``c.scene_depth_m (S, H, W)`` rendered without the robot, objects at their start poses (S = 1 for a fixed
 camera, T for a moving one), ``c.moving``, and ``scene_xml``: the robot-free world as MJCF, to render the
-scene in any later state (``h2r.sim.context``).
+scene in any later state (``h2r.stages.static_context``).
 
 Grasp weld (stated, and recorded in ``grasp_weld``): the world holds one inactive MuJoCo weld (``mjEQ_WELD``)
 per object between the robot's ee body and the object. In a grasp task, while the hand is commanded closed
@@ -30,7 +30,6 @@ import numpy as np
 
 from h2r.sim.binding import RobotBinding, substeps
 from h2r.sim.camera import SceneCameras, intrinsics
-from h2r.sim.context import StaticScene
 from h2r.sim.scene import (
     ROBOT_PREFIX,
     SCENE_PREFIX,
@@ -41,6 +40,7 @@ from h2r.sim.scene import (
     sample_layout,
 )
 from h2r.sim.tasks import GRIP_CLOSED, TASKS, TaskScripter, draw_task, script_task
+from h2r.stages.static_context import StaticScene
 
 SETTLE_S = 0.25
 WELD_PREFIX = "grasp_weld/"

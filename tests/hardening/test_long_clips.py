@@ -105,7 +105,7 @@ def test_streamed_streams_are_the_in_memory_writers_files(tmp_path, static_frame
     import dataclasses as dc
 
     from h2r.formats.streams import STREAMS, StreamsWriter, load_streams, save_streams
-    from h2r.static_context import chunks
+    from h2r.stages.static_context import chunks
 
     bundle = _bundle(23, static_frames=static_frames)
     save_streams(tmp_path / "whole", bundle)

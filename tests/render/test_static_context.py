@@ -9,7 +9,7 @@ from skimage.metrics import peak_signal_noise_ratio
 
 from h2r.errors import H2RError
 from h2r.formats.hand_clip import HandClip
-from h2r.static_context import clip_camera, is_moving, static_context
+from h2r.stages.static_context import clip_camera, is_moving, static_context
 from render import Camera, MeshPart, Rasterizer, look_at
 
 H, W, T = 72, 96, 8

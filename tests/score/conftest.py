@@ -19,7 +19,7 @@ import pytest  # noqa: E402
 from h2r.formats.hand_clip import HandClip, load_hand_clip  # noqa: E402
 from h2r.formats.scene_truth import SceneTruth, save_simulated_clip  # noqa: E402
 from h2r.sim.camera import intrinsics  # noqa: E402
-from h2r.sim.context import StaticScene  # noqa: E402
+from h2r.stages.static_context import StaticScene  # noqa: E402
 from h2r.sim.scene import SceneConfig, build_world, sample_layout  # noqa: E402
 
 H, W, FRAMES = 48, 80, 12

@@ -10,7 +10,7 @@ from scipy.ndimage import binary_dilation
 from h2r.errors import H2RError
 from h2r.prepare import PrepareConfig, episode_clips
 from h2r.robots import load_robot
-from h2r.sim.context import StaticScene
+from h2r.stages.static_context import StaticScene
 from h2r.sim.episode import EpisodeConfig, generate_episode
 
 H, W = 48, 64

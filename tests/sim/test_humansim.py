@@ -15,7 +15,7 @@ from h2r.cli import main
 from h2r.errors import H2RError
 from h2r.formats.hand_clip import load_hand_clip
 from h2r.formats.scene_truth import load_scene_truth
-from h2r.sim.context import StaticScene
+from h2r.stages.static_context import StaticScene
 from h2r.sim.human_hand import FINGERS, THUMB_LENGTHS
 from h2r.sim.humansim import TASKS, HumanSimConfig, check_config, plan_clip, render_clip, simulate_clip
 from retarget.hand_frame import palm_poses
