@@ -33,12 +33,11 @@ from h2r.formats.video import Mp4Writer, even_size, write_mp4
 from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
 from h2r.output_folder import COMPOSITE, OVERLAY, PREVIEW, REPORT, ROBOT_VIDEO, STREAMS, TRAJECTORY
-from h2r.render_bundle import BundleRenderer, render_bundle
 from h2r.sampler import Sampler, local_sampler
+from h2r.stages.conditions import BundleRenderer, composite_video
 from h2r.stages.nominalization import nominalize_stage
 
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parents[1] / "checkpoints" / "default"
-COMPOSITE_DEPTH_TOLERANCE_M = 0.01
 PREVIEW_PANEL_HEIGHT = 240  # [px] height of each panel of preview.mp4
 
 #: A progress sink: ``progress(stage, total)`` opens a stage (total units or None), then
@@ -107,23 +106,17 @@ def retarget_stage(clip: HandClip, cfg: ConvertConfig) -> tuple[Trajectory, dict
     return trajectory, result.report
 
 
-def render_stage(trajectory: Trajectory, clip: HandClip, size: tuple[int, int] | None = None,
-                 on_frames: Callable[[int], None] | None = None) -> StreamsBundle:
-    """Robot streams along the trajectory plus the clip's hand-free static context."""
-    return render_bundle(trajectory, clip, size, on_frames=on_frames)
-
-
 def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | None, clip: HandClip | None,
                    model_path: str | os.PathLike, steps: int | None = None, seed: int = 0,
                    sampler: Sampler | None = None) -> tuple[np.ndarray, dict[str, Any]]:
     """The world model's robot video (T, H, W, 3) at the bundle's size, and what was run.
 
     The model samples at its own training resolution from conditions built exactly as for training
-    (``h2r.conditioning.bundle_conditions``: the robot rendered at that size along ``trajectory``; ``clip``
+    (``h2r.stages.conditions.bundle_conditions``: the robot rendered at that size along ``trajectory``; ``clip``
     gives a moving camera's path); the result is resized to the bundle's size for viewing. ``sampler`` runs
     the model (default: `local_sampler`, which loads it in this process).
     """
-    from h2r.conditioning import bundle_conditions
+    from h2r.stages.conditions import bundle_conditions
     from worldmodel.checkpoint import read_meta
     from worldmodel.config import model_config_from_dict
     from worldmodel.layouts import get_layout
@@ -140,18 +133,6 @@ def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | None, clip: H
     info = {"model": str(model_path), "layout": model_cfg.layout, "native_size": [model_cfg.height, model_cfg.width],
             "steps": sampled.steps, "seed": seed, "train_step": meta.get("step"), "served": sampled.served}
     return resized, info
-
-
-def composite_video(bundle: StreamsBundle) -> np.ndarray:
-    """The rendered robot over the hand-free scene (T, H, W, 3): the model-free view.
-
-    Where the scene depth is known, scene surfaces nearer than the robot (by more than
-    ``COMPOSITE_DEPTH_TOLERANCE_M``) hide it.
-    """
-    scene = bundle.scene_depth
-    in_front = (scene <= 0) | (bundle.robot_depth <= scene + COMPOSITE_DEPTH_TOLERANCE_M)
-    visible = (bundle.robot_seg >= 0) & in_front
-    return np.where(visible[..., None], bundle.robot_rgb, bundle.static_rgb).astype(np.uint8)
 
 
 def preview_frames(panels: list[np.ndarray]) -> np.ndarray:

@@ -23,13 +23,13 @@ from typing import Any
 
 import numpy as np
 
-from h2r.conditioning import model_conditions
 from h2r.errors import H2RError
 from h2r.formats.scene_truth import SceneTruth
 from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
 from h2r.provenance import provenance
 from h2r.sim.dataset import load_episode
+from h2r.stages.conditions import model_conditions
 from h2r.stages.nominalization import SIGNALS, nominal_trajectory, raw_trajectory
 from h2r.stages.static_context import STATIC_CONTEXTS, StaticScene
 from render.camera import Camera

@@ -27,14 +27,14 @@ def run(args: argparse.Namespace) -> int:
     from h2r.formats.streams import check_output, save_streams
     from h2r.formats.trajectory import load_trajectory
     from h2r.io import check_writable
-    from h2r.render_bundle import render_bundle
+    from h2r.stages.conditions import render_stage
 
     check_output(args.output, args.overwrite)
     check_writable(args.output)
     trajectory = load_trajectory(args.trajectory)
     clip = load_hand_clip(args.clip)
     with progress_bar(len(trajectory.q), "render", unit="frame") as bar:
-        bundle = render_bundle(trajectory, clip, size=args.size, on_frames=bar.update)
+        bundle = render_stage(trajectory, clip, size=args.size, on_frames=bar.update)
     bundle.meta["provenance"].update(trajectory=str(args.trajectory), clip=str(args.clip))
     save_streams(args.output, bundle, overwrite=args.overwrite)
     H, W = bundle.robot_depth.shape[1:]

@@ -160,7 +160,8 @@ def test_a_short_clip_converts_as_the_in_memory_stages_render_it(tmp_path):
     from h2r.formats.trajectory import load_trajectory
     from h2r.formats.video import read_mp4, write_mp4
     from h2r.overlay import overlay_video
-    from h2r.pipeline import ConvertConfig, composite_video, convert, display_size, render_stage
+    from h2r.pipeline import ConvertConfig, convert, display_size
+    from h2r.stages.conditions import composite_video, render_stage
 
     example = load_hand_clip(EXAMPLE_PATH)
     clip = dataclasses.replace(example, keypoints=example.keypoints[:20], rgb=example.rgb[:20, ::2, ::2],

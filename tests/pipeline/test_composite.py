@@ -3,7 +3,7 @@
 import numpy as np
 
 from h2r.formats.streams import StreamsBundle
-from h2r.pipeline import composite_video
+from h2r.stages.conditions import composite_video
 
 
 def test_scene_nearer_than_robot_hides_it():

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from h2r.cli import main
-from h2r.conditioning import state_vector
 from h2r.errors import H2RError
 from h2r.io import save_npz
 from h2r.prepare import PrepareConfig, prepare_clips
 from h2r.robots import load_robot
 from h2r.sim.episode import EpisodeConfig, generate_episode
+from h2r.stages.conditions import state_vector
 from render.depth import FAR_M, NEAR_M, decode_depth
 from worldmodel.data import load_clip
 

@@ -1,4 +1,4 @@
-"""The ground-truth renderer (MuJoCo) against the convert renderer (``render_bundle``) and the clip's own video."""
+"""The ground-truth renderer (MuJoCo) against the convert renderer (``render_stage``) and the clip's own video."""
 
 from __future__ import annotations
 
@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from conftest import simulated_clip
 
-from h2r.pipeline import COMPOSITE_DEPTH_TOLERANCE_M, ConvertConfig, render_stage, retarget_stage
+from h2r.pipeline import ConvertConfig, retarget_stage
 from h2r.robots import load_robot
 from h2r.score import object_pixels, video_scores
 from h2r.sim.ground_truth import render_ground_truth
+from h2r.stages.conditions import COMPOSITE_DEPTH_TOLERANCE_M, render_stage
 from h2r.stages.robot_rendering import camera_poses_of_base
 from render import Camera
 from render.static import dilate

@@ -10,7 +10,8 @@ from conftest import simulated_clip
 
 from h2r.formats.scene_truth import save_simulated_clip
 from h2r.overlay import HAND_DILATE_PX, hand_free_frames, overlay_video
-from h2r.pipeline import ConvertConfig, composite_video, convert, render_stage, retarget_stage
+from h2r.pipeline import ConvertConfig, convert, retarget_stage
+from h2r.stages.conditions import composite_video, render_stage
 from render.static import dilate
 
 MAGENTA = (255, 0, 255)

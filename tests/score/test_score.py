@@ -12,9 +12,10 @@ from conftest import FRAMES, H, W, simulated_clip
 from h2r.cli import main
 from h2r.formats.hand_clip import save_hand_clip
 from h2r.formats.scene_truth import save_simulated_clip
-from h2r.pipeline import ConvertConfig, render_stage, retarget_stage
+from h2r.pipeline import ConvertConfig, retarget_stage
 from h2r.score import BLUR_PX, ScoreConfig, best_blur, bootstrap_ci, check_inputs, object_pixels, score, video_scores
 from h2r.sim.ground_truth import render_ground_truth
+from h2r.stages.conditions import render_stage
 
 METHODS = ("static", "composite", "blur", "overlay")
 

@@ -1,0 +1,166 @@
+"""The world model's conditions: the robot's streams (`h2r.stages.robot_rendering`) over the static context
+(`h2r.stages.static_context`) of one clip.
+
+`render_stage` renders a trajectory and its hand clip into a streams bundle (robot + static context) at the clip's
+size, what ``h2r convert`` writes; `composite_video` is its model-free view. `model_conditions` and
+`bundle_conditions` build the model's inputs at its own size: the ONE construction used for training clips and
+inference. There robot streams are rendered at the model's size (not resized), the static RGB is area-resized,
+scene depth is nearest-resized, both depths go through ``render.depth.encode_depth``, and the per-frame state
+vector (for the AdaLN baseline) comes from the robot's forward kinematics. Scene depth is left out when it is
+unknown (training clips without it; a streams bundle whose scene depth is all 0).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from h2r import __version__
+from h2r.errors import H2RError
+from h2r.formats.hand_clip import HandClip
+from h2r.formats.streams import StreamsBundle
+from h2r.formats.trajectory import Trajectory
+from h2r.images import resize_frames
+from h2r.robots import Robot, load_robot
+from h2r.stages.robot_rendering import render_robot_streams, robot_parts, segment_links
+from h2r.stages.static_context import build_static_context, chunks, clip_camera, is_moving
+from render import Camera
+from render.depth import encode_depth
+
+COMPOSITE_DEPTH_TOLERANCE_M = 0.01
+
+
+def check_joint_names(trajectory: Trajectory, robot: Robot) -> None:
+    """One-line error unless the trajectory's joints are the robot's, in order."""
+    if tuple(trajectory.joint_names) != tuple(robot.joint_names):
+        raise H2RError(f"trajectory joints ({', '.join(trajectory.joint_names)}) do not match robot {robot.name} "
+                       f"({', '.join(robot.joint_names)}); retarget for this robot")
+
+
+def render_stage(trajectory: Trajectory, clip: HandClip, size: tuple[int, int] | None = None,
+                 robot: Robot | None = None, on_frames: Callable[[int], None] | None = None) -> StreamsBundle:
+    """Render robot streams along ``trajectory`` in the clip's camera and the clip's static context.
+
+    Args:
+        size: Output (H, W); default the clip's image size (intrinsics are scaled with it).
+        robot: The robot (default ``load_robot(trajectory.robot)``).
+        on_frames: Called with the number of robot frames rendered after each chunk (progress).
+    """
+    renderer = BundleRenderer(trajectory, clip, size, robot)
+    parts = []
+    for frames in chunks(clip.num_frames):
+        parts.append(renderer.render(frames))
+        if on_frames:
+            on_frames(parts[-1].num_frames)
+    static = [(p.static_rgb, p.scene_depth) for p in parts] if renderer.moving else [(parts[0].static_rgb,
+                                                                                      parts[0].scene_depth)]
+    return StreamsBundle(static_rgb=np.concatenate([rgb for rgb, _ in static]),
+                         scene_depth=np.concatenate([depth for _, depth in static]),
+                         **{name: np.concatenate([getattr(p, name) for p in parts]) for name in ROBOT_STREAMS},
+                         meta=renderer.meta)
+
+
+ROBOT_STREAMS = ("robot_rgb", "robot_depth", "eef_depth", "robot_seg")
+
+
+class BundleRenderer:
+    """Renders a trajectory's streams bundle chunk by chunk (`render`); the static context is built first."""
+
+    def __init__(self, trajectory: Trajectory, clip: HandClip, size: tuple[int, int] | None = None,
+                 robot: Robot | None = None):
+        self.trajectory, self.robot = trajectory, robot or load_robot(trajectory.robot)
+        check_joint_names(trajectory, self.robot)
+        if len(trajectory.q) != clip.num_frames:
+            raise H2RError(f"trajectory has {len(trajectory.q)} frames but the clip has {clip.num_frames}; "
+                           "render a trajectory retargeted from this clip")
+        self.camera = clip_camera(clip) if size is None else clip_camera(clip).resized(*size)
+        self.moving = is_moving(clip.T_world_cam)
+        self.T_world_cam = clip.T_world_cam if self.moving else None
+        self.static = build_static_context(clip, self.camera)
+        robot = self.robot
+        self.meta = {"K": self.camera.K.tolist(), "fps": trajectory.fps, "robot": robot.name,
+                     "seg_links": segment_links(robot), "seg_is_eef": [part.is_eef for part in robot_parts(robot)],
+                     "camera": "moving" if self.moving else "fixed",
+                     "provenance": {"h2r_version": __version__, "scene_depth": "clip depth" if clip.depth is not None
+                                    else "none (clip has no depth)", "text": clip.text}}
+
+    def render(self, frames: slice) -> StreamsBundle:
+        """The bundle of ``frames`` (a fixed camera's static streams: its one plate)."""
+        streams = render_robot_streams(self.robot, self.trajectory.q[frames], self.trajectory.T_cam_base,
+                                       self.camera, None if self.T_world_cam is None else self.T_world_cam[frames])
+        static_rgb, scene_depth = self.static.frames(frames)
+        return StreamsBundle(static_rgb=static_rgb, scene_depth=scene_depth, robot_rgb=streams.rgb,
+                             robot_depth=streams.depth_m, eef_depth=streams.eef_depth_m, robot_seg=streams.seg,
+                             meta=self.meta)
+
+def composite_video(bundle: StreamsBundle) -> np.ndarray:
+    """The rendered robot over the hand-free scene (T, H, W, 3): the model-free view.
+
+    Where the scene depth is known, scene surfaces nearer than the robot (by more than
+    ``COMPOSITE_DEPTH_TOLERANCE_M``) hide it.
+    """
+    scene = bundle.scene_depth
+    in_front = (scene <= 0) | (bundle.robot_depth <= scene + COMPOSITE_DEPTH_TOLERANCE_M)
+    visible = (bundle.robot_seg >= 0) & in_front
+    return np.where(visible[..., None], bundle.robot_rgb, bundle.static_rgb).astype(np.uint8)
+
+
+def state_vector(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """(T, 6 + n_hand) float32: ee position (m), extrinsic xyz roll-pitch-yaw (rad), hand joints."""
+    poses = np.stack([robot.frame_pose(qt, robot.ee_frame) for qt in q])
+    rpy = Rotation.from_matrix(poses[:, :3, :3]).as_euler("xyz")
+    return np.concatenate([poses[:, :3, 3], rpy, q[:, len(robot.arm_joints):]], axis=1).astype(np.float32)
+
+
+def model_conditions(robot: Robot, q: np.ndarray, T_cam_base: np.ndarray, camera: Camera,
+                     static_rgb: np.ndarray, scene_depth_m: np.ndarray | None, height: int, width: int,
+                     T_world_cam: np.ndarray | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Condition streams (name → (T, height, width, 3) uint8) and the state (T, D) for ``q (T, nq)``.
+
+    ``camera`` is the camera of ``static_rgb``/``scene_depth_m`` (T or 1 frames, repeated to T);
+    ``scene_depth`` is left out when no scene depth is known.
+    """
+    streams = render_robot_streams(robot, q, T_cam_base, camera.resized(height, width), T_world_cam)
+    conditions = {**_static_conditions(static_rgb, scene_depth_m, len(q), height, width),
+                  "robot_rgb": streams.rgb, "eef_depth": encode_depth(streams.eef_depth_m)}
+    return conditions, state_vector(robot, q)
+
+
+def bundle_conditions(bundle: StreamsBundle, height: int, width: int, trajectory: Trajectory | None = None,
+                      T_world_cam: np.ndarray | None = None) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+    """The conditions (and state) of a streams bundle at the model's ``height`` x ``width``, as training builds them.
+
+    With the bundle's ``trajectory`` the robot is rendered at that size in the bundle's camera (`model_conditions`;
+    a moving camera also needs its ``T_world_cam (T, 4, 4)``). Without it the bundle's robot streams are resized
+    (what training saw only when the bundle is at the model's size) and there is no state.
+    """
+    scene_depth_m = bundle.scene_depth if (bundle.scene_depth > 0).any() else None
+    if trajectory is None:
+        conditions = {**_static_conditions(bundle.static_rgb, scene_depth_m, bundle.num_frames, height, width),
+                      "robot_rgb": resize_frames(bundle.robot_rgb, height, width),
+                      "eef_depth": encode_depth(resize_frames(bundle.eef_depth, height, width, mode="nearest"))}
+        return conditions, None
+    robot = load_robot(trajectory.robot)
+    check_joint_names(trajectory, robot)
+    if len(trajectory.q) != bundle.num_frames:
+        raise H2RError(f"the trajectory has {len(trajectory.q)} frames but the streams {bundle.num_frames}; "
+                       "give the trajectory the streams were rendered from")
+    if bundle.meta.get("camera") == "moving" and T_world_cam is None:
+        raise H2RError("the streams are of a moving camera: its path (the hand clip's T_world_cam) is needed to "
+                       "render the robot at the model's size; give the clip")
+    camera = Camera(np.asarray(bundle.meta["K"]), *bundle.robot_rgb.shape[1:3])
+    return model_conditions(robot, trajectory.q, trajectory.T_cam_base, camera, bundle.static_rgb, scene_depth_m,
+                            height, width, T_world_cam)
+
+
+def _static_conditions(static_rgb: np.ndarray, scene_depth_m: np.ndarray | None, T: int, height: int,
+                       width: int) -> dict[str, np.ndarray]:
+    """``static_rgb`` and (when known) ``scene_depth`` at the model's size, T or 1 frames repeated to T."""
+    static = resize_frames(np.asarray(static_rgb), height, width)
+    conditions = {"static_rgb": np.repeat(static, T, axis=0) if len(static) == 1 else static}
+    if scene_depth_m is not None:
+        depth = resize_frames(np.asarray(scene_depth_m, dtype=np.float32), height, width, mode="nearest")
+        conditions["scene_depth"] = encode_depth(np.repeat(depth, T, axis=0) if len(depth) == 1 else depth)
+    return conditions
