@@ -1,7 +1,9 @@
 """The human-to-robot pipeline: hand data → retarget → (nominalize) → render → world model → outputs.
 
-Each stage is a function of its own, usable from a notebook:
+Each stage is a function of its own (the paper's operators, `h2r.stages`), usable from a notebook:
 
+>>> from h2r.stages.conditions import render_stage
+>>> from h2r.stages.generation import generate_stage
 >>> fmt, clip = load_input("examples/hand_clip.npz")
 >>> trajectory, report = retarget_stage(clip, ConvertConfig())
 >>> bundle = render_stage(trajectory, clip)
@@ -27,14 +29,15 @@ from h2r import __version__
 from h2r.conventions import DEFAULT_ROBOT
 from h2r.errors import H2RError
 from h2r.formats.hand_clip import HandClip, require_scene_images
-from h2r.formats.streams import StreamsBundle, StreamsWriter, load_streams
+from h2r.formats.streams import StreamsWriter, load_streams
 from h2r.formats.trajectory import Trajectory, save_trajectory
 from h2r.formats.video import Mp4Writer, even_size, write_mp4
 from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
 from h2r.output_folder import COMPOSITE, OVERLAY, PREVIEW, REPORT, ROBOT_VIDEO, STREAMS, TRAJECTORY
-from h2r.sampler import Sampler, local_sampler
+from h2r.sampler import Sampler
 from h2r.stages.conditions import BundleRenderer, composite_video
+from h2r.stages.generation import generate_stage
 from h2r.stages.nominalization import nominalize_stage
 
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parents[1] / "checkpoints" / "default"
@@ -104,35 +107,6 @@ def retarget_stage(clip: HandClip, cfg: ConvertConfig) -> tuple[Trajectory, dict
     config = None if cfg.hand_scale is None else default_config(load_robot(cfg.robot), hand_scale=cfg.hand_scale)
     trajectory, result = retarget_clip(clip, cfg.robot, mode=cfg.mode, T_cam_base=T_cam_base, config=config)
     return trajectory, result.report
-
-
-def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | None, clip: HandClip | None,
-                   model_path: str | os.PathLike, steps: int | None = None, seed: int = 0,
-                   sampler: Sampler | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-    """The world model's robot video (T, H, W, 3) at the bundle's size, and what was run.
-
-    The model samples at its own training resolution from conditions built exactly as for training
-    (``h2r.stages.conditions.bundle_conditions``: the robot rendered at that size along ``trajectory``; ``clip``
-    gives a moving camera's path); the result is resized to the bundle's size for viewing. ``sampler`` runs
-    the model (default: `local_sampler`, which loads it in this process).
-    """
-    from h2r.stages.conditions import bundle_conditions
-    from worldmodel.checkpoint import read_meta
-    from worldmodel.config import model_config_from_dict
-    from worldmodel.layouts import get_layout
-
-    meta = read_meta(model_path)
-    model_cfg = model_config_from_dict(meta["model"])
-    uses_state = get_layout(model_cfg.layout).uses_state
-    if trajectory is None and uses_state:
-        raise H2RError(f"{model_path}: layout {model_cfg.layout!r} needs the robot trajectory, which was not given")
-    T_world_cam = clip.T_world_cam if clip is not None and bundle.meta.get("camera") == "moving" else None
-    conditions, state = bundle_conditions(bundle, model_cfg.height, model_cfg.width, trajectory, T_world_cam)
-    sampled = (sampler or local_sampler(model_path))(conditions, state if uses_state else None, steps, seed)
-    resized = resize_frames(sampled.video, *bundle.robot_rgb.shape[1:3], mode="cubic")
-    info = {"model": str(model_path), "layout": model_cfg.layout, "native_size": [model_cfg.height, model_cfg.width],
-            "steps": sampled.steps, "seed": seed, "train_step": meta.get("step"), "served": sampled.served}
-    return resized, info
 
 
 def preview_frames(panels: list[np.ndarray]) -> np.ndarray:

@@ -124,10 +124,11 @@ def video_scores(video: np.ndarray, gt: GroundTruth, object_px: np.ndarray) -> d
 def score_clip(path: str | os.PathLike, cfg: ScoreConfig) -> ClipScore:
     """Convert one clip as ``h2r convert`` does, render its ground truth, score every method, replay its grasp."""
     from h2r.overlay import overlay_video
-    from h2r.pipeline import ConvertConfig, generate_stage, load_input, retarget_stage
+    from h2r.pipeline import ConvertConfig, load_input, retarget_stage
     from h2r.sim.grasp_replay import replay_grasp
     from h2r.sim.ground_truth import render_ground_truth
     from h2r.stages.conditions import composite_video, render_stage
+    from h2r.stages.generation import generate_stage
     from worldmodel.evaluate import blurred
 
     start = time.perf_counter()

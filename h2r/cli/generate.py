@@ -53,8 +53,9 @@ def run(args: argparse.Namespace) -> int:
     from h2r.formats.trajectory import load_trajectory
     from h2r.formats.video import write_mp4
     from h2r.io import check_writable
-    from h2r.pipeline import display_size, generate_stage, load_input
+    from h2r.pipeline import display_size, load_input
     from h2r.sampler import local_sampler
+    from h2r.stages.generation import generate_stage
 
     check_writable(args.output)
     bundle = load_streams(args.streams)
