@@ -35,6 +35,7 @@ from h2r.formats.video import Mp4Writer, even_size, write_mp4
 from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
 from h2r.output_folder import COMPOSITE, OVERLAY, PREVIEW, REPORT, ROBOT_VIDEO, STREAMS, TRAJECTORY
+from h2r.robots import Robot, load_robot
 from h2r.sampler import Sampler
 from h2r.stages.conditions import BundleRenderer, composite_video
 from h2r.stages.generation import generate_stage
@@ -98,14 +99,17 @@ def load_input(path: str | os.PathLike, **loader_options: Any) -> tuple[str, Han
     return fmt, clip
 
 
-def retarget_stage(clip: HandClip, cfg: ConvertConfig) -> tuple[Trajectory, dict[str, Any]]:
-    """Hand keypoints → the robot's joint trajectory and the retargeting report."""
-    from h2r.robots import load_robot
+def retarget_stage(clip: HandClip, cfg: ConvertConfig, robot: Robot | None = None
+                   ) -> tuple[Trajectory, dict[str, Any]]:
+    """Hand keypoints → the robot's joint trajectory and the retargeting report, with ``cfg``'s options
+    (`h2r.stages.retargeting`); ``robot`` is ``cfg.robot`` when the caller has it (default: looked up)."""
     from h2r.stages.retargeting import default_config, retarget_clip
 
+    robot = robot or load_robot(cfg.robot)
     T_cam_base = None if cfg.T_cam_base is None else np.asarray(cfg.T_cam_base, dtype=np.float64)
-    config = None if cfg.hand_scale is None else default_config(load_robot(cfg.robot), hand_scale=cfg.hand_scale)
-    trajectory, result = retarget_clip(clip, cfg.robot, mode=cfg.mode, T_cam_base=T_cam_base, config=config)
+    config = None if cfg.hand_scale is None else default_config(robot, hand_scale=cfg.hand_scale)
+    trajectory, result = retarget_clip(clip, cfg.robot, mode=cfg.mode, T_cam_base=T_cam_base, config=config,
+                                       robot=robot)
     return trajectory, result.report
 
 
@@ -146,25 +150,26 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
                             "stopped after the streams (robot_video.mp4 not written)")
     with atomic_dir(out_dir, overwrite=overwrite) as tmp:
         progress("load", None)
+        robot = load_robot(cfg.robot)  # the one lookup: every stage is handed the object
         fmt, clip = timed("load", load_input, input_path, frames_on_disk=True, **loader_options)
         require_scene_images(clip)
         progress("retarget", None)
-        trajectory, retarget_report = timed("retarget", retarget_stage, clip, cfg)
+        trajectory, retarget_report = timed("retarget", retarget_stage, clip, cfg, robot)
         warnings += retarget_report.get("warnings", [])
         nominal_report = None
         if cfg.nominalize:
             progress("nominalize", None)
-            trajectory, nominal_report = timed("nominalize", nominalize_stage, trajectory)
+            trajectory, nominal_report = timed("nominalize", nominalize_stage, trajectory, robot)
         save_trajectory(tmp / TRAJECTORY, trajectory)
         progress("render", clip.num_frames)
-        render_report = _render_outputs(tmp, clip, trajectory, cfg.size, timings, model_path is None,
+        render_report = _render_outputs(tmp, clip, trajectory, robot, cfg.size, timings, model_path is None,
                                         lambda n: progress("render", -n))
         generation = None
         if model_path is not None:
             progress("generate", None)
             bundle = load_streams(tmp / STREAMS)  # the world model samples the whole clip at once
             video, generation = timed("generate", generate_stage, bundle, trajectory, clip, model_path, cfg.steps,
-                                      cfg.seed, sampler)
+                                      cfg.seed, sampler, robot)
             write_mp4(tmp / ROBOT_VIDEO, display_size(video), trajectory.fps)
             panels = [np.asarray(clip.rgb), bundle.robot_rgb, composite_video(bundle), video]
             write_mp4(tmp / PREVIEW, preview_frames(panels), trajectory.fps)
@@ -179,7 +184,7 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
     return report
 
 
-def _render_outputs(out: Path, clip: HandClip, trajectory: Trajectory, size: tuple[int, int] | None,
+def _render_outputs(out: Path, clip: HandClip, trajectory: Trajectory, robot: Robot, size: tuple[int, int] | None,
                     timings: dict[str, float], with_preview: bool, on_frames: Callable[[int], None]) -> dict[str, Any]:
     """Render the streams chunk by chunk into ``out``'s streams, composite, overlay and (``with_preview``) preview
     (`h2r.output_folder`), holding one chunk's frames at a time; returns the render report. Adds the render and overlay
@@ -188,7 +193,7 @@ def _render_outputs(out: Path, clip: HandClip, trajectory: Trajectory, size: tup
     from h2r.stages.static_context import chunks
 
     start, overlay_s = time.perf_counter(), 0.0
-    renderer = BundleRenderer(trajectory, clip, size)
+    renderer = BundleRenderer(trajectory, clip, size, robot)
     uncovered_px = None if renderer.static.plate is None else ~renderer.static.plate.inpainted
     T, (H, W), fps = clip.num_frames, renderer.camera.size, trajectory.fps
     robot_px = eef_px = 0

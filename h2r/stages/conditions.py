@@ -129,12 +129,14 @@ def model_conditions(robot: Robot, q: np.ndarray, T_cam_base: np.ndarray, camera
 
 
 def bundle_conditions(bundle: StreamsBundle, height: int, width: int, trajectory: Trajectory | None = None,
-                      T_world_cam: np.ndarray | None = None) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
+                      T_world_cam: np.ndarray | None = None, robot: Robot | None = None
+                      ) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
     """The conditions (and state) of a streams bundle at the model's ``height`` x ``width``, as training builds them.
 
     With the bundle's ``trajectory`` the robot is rendered at that size in the bundle's camera (`model_conditions`;
     a moving camera also needs its ``T_world_cam (T, 4, 4)``). Without it the bundle's robot streams are resized
-    (what training saw only when the bundle is at the model's size) and there is no state.
+    (what training saw only when the bundle is at the model's size) and there is no state. ``robot`` is the
+    trajectory's robot when the caller has it (default: looked up).
     """
     scene_depth_m = bundle.scene_depth if (bundle.scene_depth > 0).any() else None
     if trajectory is None:
@@ -142,7 +144,7 @@ def bundle_conditions(bundle: StreamsBundle, height: int, width: int, trajectory
                       "robot_rgb": resize_frames(bundle.robot_rgb, height, width),
                       "eef_depth": encode_depth(resize_frames(bundle.eef_depth, height, width, mode="nearest"))}
         return conditions, None
-    robot = load_robot(trajectory.robot)
+    robot = robot or load_robot(trajectory.robot)
     check_joint_names(trajectory, robot)
     if len(trajectory.q) != bundle.num_frames:
         raise H2RError(f"the trajectory has {len(trajectory.q)} frames but the streams {bundle.num_frames}; "

@@ -12,19 +12,21 @@ from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsBundle
 from h2r.formats.trajectory import Trajectory
 from h2r.images import resize_frames
+from h2r.robots import Robot
 from h2r.sampler import Sampler, local_sampler
 from h2r.stages.conditions import bundle_conditions
 
 
 def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | None, clip: HandClip | None,
                    model_path: str | os.PathLike, steps: int | None = None, seed: int = 0,
-                   sampler: Sampler | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+                   sampler: Sampler | None = None, robot: Robot | None = None) -> tuple[np.ndarray, dict[str, Any]]:
     """The world model's robot video (T, H, W, 3) at the bundle's size, and what was run.
 
     The model samples at its own training resolution from conditions built exactly as for training
     (`bundle_conditions`: the robot rendered at that size along ``trajectory``; ``clip``
     gives a moving camera's path); the result is resized to the bundle's size for viewing. ``sampler`` runs
-    the model (default: `local_sampler`, which loads it in this process).
+    the model (default: `local_sampler`, which loads it in this process); ``robot`` is the trajectory's robot when
+    the caller has it (default: looked up).
     """
     from worldmodel.checkpoint import read_meta  # torch: only when a model runs
     from worldmodel.config import model_config_from_dict
@@ -36,7 +38,7 @@ def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | None, clip: H
     if trajectory is None and uses_state:
         raise H2RError(f"{model_path}: layout {model_cfg.layout!r} needs the robot trajectory, which was not given")
     T_world_cam = clip.T_world_cam if clip is not None and bundle.meta.get("camera") == "moving" else None
-    conditions, state = bundle_conditions(bundle, model_cfg.height, model_cfg.width, trajectory, T_world_cam)
+    conditions, state = bundle_conditions(bundle, model_cfg.height, model_cfg.width, trajectory, T_world_cam, robot)
     sampled = (sampler or local_sampler(model_path))(conditions, state if uses_state else None, steps, seed)
     resized = resize_frames(sampled.video, *bundle.robot_rgb.shape[1:3], mode="cubic")
     info = {"model": str(model_path), "layout": model_cfg.layout, "native_size": [model_cfg.height, model_cfg.width],

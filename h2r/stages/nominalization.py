@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 
 from h2r.formats.trajectory import Trajectory
-from h2r.robots import load_robot
+from h2r.robots import Robot, load_robot
 from h2r.sim.binding import RobotBinding, substeps
 from h2r.sim.scene import ROBOT_PREFIX, attach_robot
 
@@ -59,9 +59,11 @@ def raw_trajectory(robot: Any, actions: np.ndarray) -> np.ndarray:
     return np.clip(actions, robot.q_lower, robot.q_upper)
 
 
-def nominalize_stage(trajectory: Trajectory) -> tuple[Trajectory, dict[str, Any]]:
-    """Replay the joint targets through the robot-only controller: a physically trackable trajectory."""
-    robot = load_robot(trajectory.robot)
+def nominalize_stage(trajectory: Trajectory, robot: Robot | None = None) -> tuple[Trajectory, dict[str, Any]]:
+    """Replay the joint targets through the robot-only controller: a physically trackable trajectory.
+
+    ``robot`` is the trajectory's robot when the caller has it (default: looked up)."""
+    robot = robot or load_robot(trajectory.robot)
     q = nominal_trajectory(robot, trajectory.q, trajectory.fps, trajectory.q[0])
     deviation = np.abs(q - trajectory.q)
     report = {"max_deviation_rad": float(deviation.max()), "mean_deviation_rad": float(deviation.mean())}

@@ -88,14 +88,14 @@ def default_config(robot: Robot, **overrides) -> RetargetConfig:
 
 
 @lru_cache(maxsize=8)
-def _cached_retargeter(robot_name: str, config: RetargetConfig) -> Retargeter:
-    robot = load_robot(robot_name)
+def _cached_retargeter(robot: Robot, config: RetargetConfig) -> Retargeter:
     return Retargeter(robot.model, retarget_spec(robot), config)
 
 
 def retargeter_for(robot_name: str, config: RetargetConfig | None = None) -> Retargeter:
     """A (cached) retargeter for a registered robot or robot YAML file, with its default config."""
-    return _cached_retargeter(robot_name, config or default_config(load_robot(robot_name)))
+    robot = load_robot(robot_name)
+    return _cached_retargeter(robot, config or default_config(robot))
 
 
 def keypoints_in_first_camera(clip: HandClip) -> np.ndarray:
@@ -147,15 +147,17 @@ def clip_objects(clip: HandClip, truth: SceneTruth) -> list[ObjectGeometry]:
 
 
 def retarget_clip(clip: HandClip, robot_name: str, mode: str = "trajectory", T_cam_base: np.ndarray | None = None,
-                  config: RetargetConfig | None = None, truth: SceneTruth | None = None
+                  config: RetargetConfig | None = None, truth: SceneTruth | None = None, robot: Robot | None = None
                   ) -> tuple[Trajectory, RetargetResult]:
     """Retarget a hand clip onto a registered robot (or a robot YAML file); a degenerate hand is refused first.
 
     With the clip's scene ``truth`` the fingers close on the objects the hand holds (``retarget.grasp``).
+    ``robot_name`` is what the trajectory records; ``robot`` is that robot when the caller has it (default: looked
+    up).
     """
     check_hand_geometry(clip)
-    robot = load_robot(robot_name)
-    retargeter = retargeter_for(robot_name, config)
+    robot = robot or load_robot(robot_name)
+    retargeter = _cached_retargeter(robot, config or default_config(robot))
     up_cam, table_height_m, placement = clip_table(clip)
     objects = [] if truth is None else clip_objects(clip, truth)
     result = retargeter.retarget(keypoints_in_first_camera(clip), clip.fps, clip.side, T_cam_base=T_cam_base,
