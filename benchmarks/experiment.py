@@ -40,7 +40,8 @@ variants; a last run without it finds their outputs and writes the report. `logg
 that another process is training).
 Full run (`--scale full`, docs/results.md): the data and model of examples/train_default_model.sh, 64 episodes of
 four embodiments at 128x224, 17-frame clips with the robot-free static context, the U-Net of
-examples/default_model.yaml at 400 steps per variant and its own 2000 for `default` (hours on 2 CPU cores). `--scale v2` (docs/results_v2): 48 `panda_inspire` episodes at 64x112
+examples/default_model.yaml at 400 steps per variant and its own 2000 for `default`, without the method changes
+tried at the v2 scale (`mesh_depth_moving`, `regression`; hours on 2 CPU cores). `--scale v2` (docs/results_v2): 48 `panda_inspire` episodes at 64x112
 and the `tiny` DiT, the experiment as it was before the shared scene module.
 `--verify` retrains variants from scratch into WORK/verify and reports whether the weights came out the same.
 `--quick`: 3 episodes at 32x48, 9-frame clips, a 1-block model and 10 steps (minutes; a smoke test).
@@ -160,6 +161,11 @@ REGRESSION_NOTE = ("`regression` is the `mesh_depth` command trained only at noi
                    "budget, scored by its one-step prediction. It was added after the blur controls below showed "
                    "that the other models' one-step means fall short of them, to test whether a model trained for the "
                    "mean does better.")
+CONTROLS_NOTE = ("The *control* rows under each table need no model: the static frame repeated, the rendered robot "
+                 f"over it (composite) and the static frame blurred by {BLUR_CLAIM_PX:g} px, on the nominal held-out "
+                 "clips (the same clips and pixels as the nominal variants). The overlay of the human-to-robot "
+                 "benchmark (objects taken from the human video) has no counterpart here: robot clips have no human "
+                 "video whose objects could be kept.")
 TABLES = (  # (title, variants, note under the table)
     ("Conditioning interface (paper Table 1)", ("state", "mesh_depth"), ""),
     ("Robot signal and depth (paper Table 2)", ("mesh_raw", "mesh_nominal", "mesh_depth"), ""),
@@ -188,6 +194,7 @@ class Scale:
     data_seeds: tuple[int, int] = (1, 2)  # simdata seeds of the training episodes and of the extra held-out ones
     default_factor: int = 3  # the `default` variant trains this many times the shared budget
     static: str = "first_frame"  # `h2r prepare --static`: the static context of the clips
+    skipped: tuple[str, ...] = ()  # variants not run at this scale (nor their tables and claims)
 
 
 # the scale of docs/results_v2 (before the shared scene module): one robot, 64x112, the tiny DiT
@@ -198,7 +205,7 @@ V2 = Scale(episodes=48, episode_frames=96, size="64x112", clip_frames=17, heldou
 FULL = Scale(episodes=64, episode_frames=96, size="128x224", clip_frames=17, heldout=0.1,
              config="examples/default_model.yaml", steps=400, workers=2, test_episodes=16,
              robot="panda_inspire,panda_allegro,panda_gripper,xarm7_inspire", data_seeds=(11, 12), default_factor=5,
-             static="robot_free")
+             static="robot_free", skipped=("mesh_depth_moving", "mesh_depth_moving_mean", "regression"))
 QUICK = Scale(episodes=3, episode_frames=20, size="32x48", clip_frames=9, heldout=0.5, config="quick", steps=10,
               workers=1, test_episodes=1)
 SCALES = {"full": FULL, "v2": V2}
@@ -262,9 +269,9 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner,
     test_results: dict[str, dict[int, dict]] = {}
     reproduced: dict[str, dict] = {}
     for v in VARIANTS:
-        if only and v.name not in only:
-            continue
         results[v.name] = {}
+        if (only and v.name not in only) or v.name in scale.skipped:
+            continue
         for seed in seeds:
             run = work / "runs" / v.run_name(seed, scale)
             steps = v.total_steps(scale)
@@ -423,6 +430,11 @@ def judge(results: dict, seed: int, claim: tuple) -> dict | None:
     return d | {"verdict": "yes" if low > margin else "no" if high < margin else "not resolved"}
 
 
+def ran(claims: tuple, scale: Scale) -> tuple:
+    """The claims whose variants both run at ``scale``."""
+    return tuple(c for c in claims if not {c[1][0], c[2][0]} & set(scale.skipped))
+
+
 def claim_lines(results: dict, seed: int, claims: tuple = CLAIMS) -> list[str]:
     """A markdown table: each claim's paired per-clip difference, its 95% intervals over clips and over
     episodes, and whether it holds (judged on the interval over episodes)."""
@@ -479,18 +491,23 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
              f"{first['robot_dilate_px']} px; PSNR capped at {first['psnr_cap_db']} dB. {first['lpips']}.")
     lines = ["# Simulated benchmark: world-model variants and model-free baselines", "", machine, "", setup, "",
              data_versions(run.get("data_provenance", {}).get("")), ""]
-    for title, names, note in TABLES:
+    for title, names, note in (t for t in TABLES if not set(t[1]) & set(scale.skipped)):
         lines += [f"## {title}", "", header]
         for name in names:
             v = BY_NAME[name]
             lines.append(metric_row(v.title(scale), [r["methods"]["model"] for r in results[name].values()],
                                     metrics))
+        lines += control_rows(run["controls"][""], metrics)
         lines.append("")
         if note:
             lines += [note, ""]
     if not results["default"] and (DEFAULT_MODEL / "MODEL_CARD.md").is_file():  # the last table is the default's
         lines += [("The shipped `checkpoints/default` is not from this run (its `default` variant has not "
                    "finished); its `MODEL_CARD.md` says what it was trained on and how it scored."), ""]
+    lines += [CONTROLS_NOTE, ""]
+    if scale.skipped:
+        lines += [(f"Not run at this scale: {', '.join(f'`{n}`' for n in scale.skipped)}, the method changes tried "
+                   "at the previous scale (their tables in `docs/results_v2/results.md`)."), ""]
     lines += [f"## The paper's claims at this scale (seed {seeds[0]}; paired over held-out clips)", "",
               ("A claim holds when the whole 95% bootstrap interval of the paired difference clears its margin, "
                "fails when the whole interval is below it, and is not resolved otherwise. The verdict uses the "
@@ -498,7 +515,7 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
                "consecutive windows) share its motion; the interval over clips is shown beside it. With few "
                "episodes the episode interval is coarse. Both are for one trained model per variant: they do not "
                "include the spread between training seeds."),
-              "", *claim_lines(results, seeds[0]), ""]
+              "", *claim_lines(results, seeds[0], ran(CLAIMS, scale)), ""]
     lines += extra_heldout_section(run.get("test_results", {}), seeds[0], scale, header, metrics)
     lines += metric_check_section(run, seeds[0], scale)
     lines += ["## Model-free baselines (on each test signal's held-out clips)", "", header]
@@ -522,6 +539,12 @@ def report(run: dict, seeds: list[int], scale: Scale, runner: Runner, out: Path,
     lines += [f"- {k}: {_wall(s)}" for k, s in run["train_s"].items()]
     lines += ["", "## Commands", "", "```"] + runner.commands + ["```", ""]
     return "\n".join(lines)
+
+
+def control_rows(controls: dict, metrics: list[str]) -> list[str]:
+    """A table's rows of the model-free controls on the nominal held-out clips (static, composite, 1 px blur)."""
+    names = ("static", "composite", f"static blurred {BLUR_CLAIM_PX:g} px")
+    return [metric_row(f"*control: {name}*", [controls["methods"][name]], metrics) for name in names]
 
 
 def reproduced_section(reproduced: dict) -> list[str]:
@@ -560,7 +583,7 @@ def extra_heldout_section(test_results: dict, seed: int, scale: Scale, header: s
     lines += [metric_row(v.title(scale), [r["methods"]["model"] for r in test_results[v.name].values()], metrics)
               for v in done]
     lines += [metric_row(f"{method} baseline", [first["methods"][method]], metrics) for method in BASELINES]
-    return lines + ["", *claim_lines(test_results, seed, EXTRA_SET_CLAIMS), ""]
+    return lines + ["", *claim_lines(test_results, seed, ran(EXTRA_SET_CLAIMS, scale)), ""]
 
 
 def blur_claims(scale: Scale) -> tuple:
@@ -569,7 +592,7 @@ def blur_claims(scale: Scale) -> tuple:
     return ((f"blurring the static frame by {BLUR_CLAIM_PX:g} px beats it on moving-object pixels", ("control", bar),
              ("control", "static"), "psnr_moving", 0.0),
             *((f"{BY_NAME[n].title(scale)} beats the {bar} frame on moving-object pixels", (n, "model"),
-               ("control", bar), "psnr_moving", 0.0) for n in CHECKED))
+               ("control", bar), "psnr_moving", 0.0) for n in CHECKED if n not in scale.skipped))
 
 
 def metric_check_section(run: dict, seed: int, scale: Scale) -> list[str]:
@@ -579,7 +602,7 @@ def metric_check_section(run: dict, seed: int, scale: Scale) -> list[str]:
             (f"{scale.test_episodes} more episodes", run["test_results"], run["controls"]["test_"]))
     blurs = [f"static blurred {sigma:g} px" for sigma in BLUR_PX]
     rows = [*((b, ("control", b)) for b in blurs), ("composite baseline", ("control", "composite")),
-            *((BY_NAME[n].title(scale), (n, "model")) for n in CHECKED)]
+            *((BY_NAME[n].title(scale), (n, "model")) for n in CHECKED if n not in scale.skipped)]
     lines = ["## What the moving-object metric rewards", "",
              ("On moving-object pixels the static frame is wrong by construction (they are where the target differs "
               "from it), so any prediction that hedges between an object's old place and its surroundings can beat it "

@@ -59,7 +59,9 @@ def digits_of(metric: str) -> int:
 
 def robot_section(robot: str, result: dict, strip: Path, docs: Path) -> list[str]:
     summary = result["summary"]
-    lines = [f"## {robot}", "", "| method | " + " | ".join(label for _, label in METRICS) + " | clips |",
+    model = result.get("model")
+    used = f"Model: `{model.replace(f'{REPO}/', '')}`." if model else "No model: baselines only."
+    lines = [f"## {robot}", "", used, "", "| method | " + " | ".join(label for _, label in METRICS) + " | clips |",
              "|---|" + "---|" * (len(METRICS) + 1)]
     for method in METHODS:
         if method not in summary:

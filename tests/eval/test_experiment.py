@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -30,6 +31,7 @@ def test_quick_experiment_writes_the_report(tmp_path):
                   "--logit-mean 8 --logit-std 0 -o", "trained at noise level 1 only, 1-step sampling |"):
         assert label in text
     assert "h2r prepare" in text and "--signal logged" in text and "Machine:" in text
+    assert text.count("| *control: static blurred 1 px* |") == 6  # the model-free controls under every table
     assert f"with mujoco {metadata.version('mujoco')}, " in text  # which simulator made the episodes
     strips = sorted(p.name for p in (out / "results").glob("strip_*.png"))
     assert len(strips) == 11
@@ -45,7 +47,7 @@ def test_quick_experiment_writes_the_report(tmp_path):
     assert extra["data"].endswith("test_clips_nominal") and extra["clips"] > 0
     blur = data["controls"]["test_"]["methods"]["static blurred 1 px"]["clips"]
     assert set(blur) == set(extra["methods"]["static"]["clips"])  # the controls score the same clips
-    assert "--heldout 1\n" in text and "--seed 2 " in text
+    assert "--heldout 1 --static first_frame\n" in text and "--seed 2 " in text
     assert data["reproduced"]["nominal_mesh_depth_s0"]["identical"]  # retrained from scratch, same weights
     assert "## Reproducibility" in text and "`nominal_mesh_depth_s0`: weights bit-identical" in text
 
@@ -71,6 +73,13 @@ def test_quick_experiment_writes_the_report(tmp_path):
     assert "mesh_depth" in card and f"{psnr:.2f}" in card and "h2r simdata" in card and "--signal nominal" in card
     assert "--steps 30 " in card and "runs/nominal_mesh_depth_s0_30steps" in card
     assert "On 1 more held-out episodes" in card
+
+    skipping = dataclasses.replace(experiment.QUICK, skipped=("regression",))  # a scale that does not run it
+    unrun = {key: run[key] | {"regression": {}} for key in ("results", "test_results")}
+    text_skip = experiment.report(run | unrun | {k: data[k] for k in ("controls", "reproduced", "data_provenance")},
+                                  [0], skipping, runner, tmp_path / "skip", 0.0).split("## Commands")[0]
+    assert "Not run at this scale: `regression`" in text_skip and "not run yet" not in text_skip
+    assert "A regression model" not in text_skip and "the regression model beats" not in text_skip
 
     subprocess.run([sys.executable, str(REPO / "benchmarks" / "rerun_check.py"), "--work", str(tmp_path / "work"),
                     "--committed", str(out / "results" / "experiment.json"), "-o", str(tmp_path / "rerun.json")],
