@@ -1,4 +1,4 @@
-"""``h2r robots``: list the registered robots, or describe one (a name or a robot YAML file)."""
+"""``h2r robots``: list the registered robots (one-arm, then two-arm), or describe one (a name or a robot YAML file)."""
 
 from __future__ import annotations
 
@@ -39,14 +39,22 @@ def _details(info: dict) -> str:
     return "\n".join(lines)
 
 
+def _bimanual_details(info: dict) -> str:
+    return "\n".join([f"name: {info['name']} (two arms)",
+                      *(f"{side} arm:\n  " + _details(arm).replace("\n", "\n  ") for side, arm in info["arms"].items())])
+
+
 def run(args: argparse.Namespace) -> int:
     from h2r.robots import load_robot, robot_names
+    from h2r.robots.bimanual import bimanual_names, is_bimanual, load_bimanual
 
     if args.robot:
-        info = load_robot(args.robot).summary()
-        print_json(info) if args.json else print(_details(info))
+        bimanual = is_bimanual(args.robot)
+        info = (load_bimanual if bimanual else load_robot)(args.robot).summary()
+        print_json(info) if args.json else print((_bimanual_details if bimanual else _details)(info))
         return 0
     rows = [load_robot(name).summary() for name in robot_names()]
+    rows += [load_bimanual(name).summary() for name in bimanual_names()]
     if args.json:
         print_json(rows)
     else:

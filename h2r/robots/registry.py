@@ -106,6 +106,13 @@ _ENTRIES: dict[str, Callable[[], RobotEntry]] = {
 }
 
 
+# two-arm robots (h2r.robots.bimanual): name -> (right arm, left arm), both one-arm robots above
+BIMANUAL_ENTRIES: dict[str, tuple[str, str]] = {
+    "bimanual_panda_inspire": ("panda_inspire", "panda_inspire_left"),
+    "bimanual_panda_gripper": ("panda_gripper", "panda_gripper"),
+}
+
+
 def robot_names() -> list[str]:
     """Names of the registered robots (``DEFAULT_ROBOT`` first)."""
     return [DEFAULT_ROBOT] + sorted(n for n in _ENTRIES if n != DEFAULT_ROBOT)
@@ -120,9 +127,13 @@ def load_robot(name_or_yaml_path: str = DEFAULT_ROBOT) -> Robot:
 def _load(key: str) -> Robot:
     if key in _ENTRIES:
         return build_robot(_ENTRIES[key]())
+    if key in BIMANUAL_ENTRIES:
+        raise H2RError(f"{key!r} is a two-arm robot: it needs a two-hand clip (in `h2r retarget`); for one arm use "
+                       f"{' or '.join(dict.fromkeys(BIMANUAL_ENTRIES[key]))}")
     if key.endswith((".yaml", ".yml")):
         return build_robot(entry_from_yaml(Path(key)))
-    raise H2RError(f"unknown robot {key!r}; choose one of {', '.join(robot_names())} or pass a robot .yaml file")
+    raise H2RError(f"unknown robot {key!r}; choose one of {', '.join(robot_names())} (two arms: "
+                   f"{', '.join(sorted(BIMANUAL_ENTRIES))}) or pass a robot .yaml file")
 
 
 def _get(mapping: dict, key: str, kind: type | tuple[type, ...], where: str, default: Any = ...) -> Any:
@@ -171,6 +182,9 @@ def entry_from_yaml(path: Path) -> RobotEntry:
         raise H2RError(f"{where}: malformed YAML ({' '.join(str(exc).split())})") from None
     if not isinstance(doc, dict):
         raise H2RError(f"{where}: expected a mapping with keys {', '.join(YAML_KEYS)}")
+    if "arms" in doc:
+        raise H2RError(f"{where}: a two-arm robot file (it has arms): it needs a two-hand clip (in `h2r retarget`); "
+                       "for one arm pass one of its arms")
     unknown = sorted(set(doc) - set(YAML_KEYS))
     if unknown:
         raise H2RError(f"{where}: unknown keys {unknown}; valid keys are {', '.join(YAML_KEYS)}")
