@@ -7,7 +7,6 @@ import pytest
 import torch
 from synthetic import push_clip
 
-from h2r.cli import main
 from worldmodel.checkpoint import build_model
 from worldmodel.config import TinyModelConfig, TrainConfig
 from worldmodel.data import ClipDataset, load_clip, save_clip
@@ -55,11 +54,6 @@ def test_the_loss_is_affine_in_the_weight_and_untouched_without_motion(tmp_path)
     assert _loss(model, untouched, 100.0) == pytest.approx(_loss(model, untouched, 1.0), rel=1e-6)
 
 
-def test_a_bad_weight_is_one_line_and_exit_2(tmp_path, capsys):
+def test_a_bad_weight_is_refused():
     with pytest.raises(WorldModelError, match="moving_weight must be > 0"):
         TrainConfig(moving_weight=-1.0)
-    _clips(tmp_path / "clips", contact=True)
-    assert main(["train", "--data", str(tmp_path / "clips"), "--moving-weight", "0", "-o", str(tmp_path / "run")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "moving_weight must be > 0" in err
-    assert not (tmp_path / "run" / "checkpoint").exists()

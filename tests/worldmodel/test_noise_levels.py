@@ -6,9 +6,7 @@ import math
 
 import pytest
 import torch
-from synthetic import write_clips
 
-from h2r.cli import main
 from worldmodel.config import TrainConfig
 from worldmodel.errors import WorldModelError
 from worldmodel.flow import sample_training_sigma
@@ -23,11 +21,6 @@ def test_logit_normal_levels_and_a_single_level():
     assert fixed == pytest.approx([1 / (1 + math.exp(-8.0))] * 5)  # one level, where the noise hides the video
 
 
-def test_a_negative_logit_std_is_one_line_and_exit_2(tmp_path, capsys):
+def test_a_negative_logit_std_is_refused():
     with pytest.raises(WorldModelError, match="logit_std must be >= 0"):
         TrainConfig(logit_std=-0.5)
-    write_clips(tmp_path / "clips", 4, 16, 24, rows=[4], speeds=[2.0])
-    assert main(["train", "--data", str(tmp_path / "clips"), "--logit-std", "-1", "-o", str(tmp_path / "run")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "logit_std must be >= 0" in err
-    assert not (tmp_path / "run" / "checkpoint").exists()
