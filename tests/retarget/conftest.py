@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from retarget_checks import random_configurations
 
 from retarget.spec import RetargetSpec
 
@@ -31,13 +32,6 @@ def load_urdf_model(name: str) -> pin.Model:
         "mimic_finger": HERE / "mimic_finger.urdf",
     }
     return pin.buildModelFromUrdf(os.fspath(paths[name]), mimic=True)
-
-
-def random_configurations(model: pin.Model, n: int, seed: int = 0) -> np.ndarray:
-    """``(n, nq)`` configurations uniform within the joint limits (clipped to ±π where unbounded)."""
-    lo = np.clip(model.lowerPositionLimit, -np.pi, np.pi)
-    hi = np.clip(model.upperPositionLimit, -np.pi, np.pi)
-    return np.random.default_rng(seed).uniform(lo, hi, size=(n, model.nq))
 
 
 @pytest.fixture

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -12,7 +9,6 @@ from retarget.hand_frame import palm_poses
 from retarget.hand_scale import CHAINS, CLOSED_RAD, SCALE_GRID, fingertip_reach, fit_scale, measure_hand, sweep_tips
 from retarget.placement import pose_from_xyz_rpy
 
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "hand_clip.npz"
 BONES_M = np.array([[0.031, 0.042, 0.031, 0.024], [0.084, 0.041, 0.024, 0.018], [0.085, 0.044, 0.027, 0.019],
                     [0.083, 0.041, 0.025, 0.018], [0.081, 0.032, 0.018, 0.017]])
 MCP_Y = (0.035, 0.020, 0.0, -0.020, -0.037)  # thumb CMC, then index … little MCPs (palm frame y)
@@ -74,37 +70,6 @@ def test_fitted_scale_is_inverse_to_the_human_hand_size(panda_allegro_model):
     assert SCALE_GRID[0] < scales[1.0] < SCALE_GRID[-1]
     for k in (0.85, 1.2):
         assert scales[k] == pytest.approx(scales[1.0] / k, abs=0.011)
-
-
-def test_example_clip_auto_scale_beats_the_fixed_one_on_allegro(tmp_path, capsys):
-    """Issue 22: mean fingertip error <= 10 mm with the automatic scale (45 mm class at the fixed 1.6); the hand
-    alone (--no-grasp: the example is a simulated clip, whose objects would pull the fingers onto them)."""
-    from h2r.cli import main
-
-    errors = {}
-    for scale in ("auto", "1.6"):
-        out = tmp_path / f"traj_{scale}.npz"
-        assert main(["retarget", str(EXAMPLE), "--robot", "panda_allegro", "-o", str(out), "--hand-scale", scale,
-                     "--no-grasp"]) == 0
-        report = json.loads(out.with_suffix(".report.json").read_text())
-        errors[scale] = report["fingertip_err_mm"]["mean"]
-        assert report["hand_scale"]["source"] == ("auto" if scale == "auto" else "given")
-        assert report["fingertip_err_human_mm"]["mean"] == pytest.approx(errors[scale] / report["hand_scale"]["value"])
-        assert report["wrist_pos_err_mm"]["mean"] < 0.05
-        assert report["joint_limit_violations"] == 0 and report["velocity_limit_violations"] == 0
-    assert errors["auto"] <= 10.0 < errors["1.6"]
-    assert "hand scale" in capsys.readouterr().out
-
-
-@pytest.mark.parametrize("value", ["-1", "0", "big", "nan"])
-def test_bad_hand_scale_is_a_usage_error_exit_2(tmp_path, capsys, value):
-    from h2r.cli import main
-
-    out = tmp_path / "traj.npz"
-    code = main(["retarget", str(EXAMPLE), "-o", str(out), f"--hand-scale={value}"])
-    err = capsys.readouterr().err
-    assert code == 2 and "--hand-scale" in err.splitlines()[0] and "Traceback" not in err, err
-    assert not out.exists()
 
 
 def test_saturation_warnings_name_joints_at_a_limit_for_more_than_half_the_clip():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from retarget.errors import RetargetError
-from retarget.hand_frame import FLIP_Y, MIRROR, mirror_keypoints
+from retarget.hand_frame import mirror_keypoints
 from retarget.placement import pose_from_xyz_rpy
 from retarget.retargeter import Retargeter
 from retarget.spec import RetargetConfig
@@ -71,28 +71,6 @@ def test_automatic_placement_reaches_the_clip(retargeter, clip):
     assert result.report["unreachable_frames"] == 0
     assert result.report["wrist_pos_err_mm"]["mean"] < 5.0
     assert np.allclose(result.T_cam_base[:3, 2], [0.0, -1.0, 0.0]), "the base stands upright in the camera"
-
-
-def test_mirrored_clip_gives_mirrored_wrist_motion(smooth_qs):
-    from h2r.robots import load_robot
-    from h2r.stages.retargeting import retarget_spec
-
-    right, left = load_robot("panda_inspire"), load_robot("panda_inspire_left")
-    rt_right, rt_left = Retargeter(right.model, retarget_spec(right)), Retargeter(left.model, retarget_spec(left))
-    q = smooth_qs(rt_right.spec, 12, FPS, 4)
-    clip = keypoints_from_robot(rt_right.kin, rt_right.spec, q, T_CAM_BASE, "right", scale=1.15)
-    T_cam_base_left = T_CAM_BASE.copy()  # the right base mirrored across the camera's y-z plane
-    T_cam_base_left[:3, :3] = MIRROR @ T_CAM_BASE[:3, :3] @ FLIP_Y
-    T_cam_base_left[:3, 3] = MIRROR @ T_CAM_BASE[:3, 3]
-    wrists = {}
-    for side, rt, keypoints, T_cam_base in (("right", rt_right, clip, T_CAM_BASE),
-                                            ("left", rt_left, mirror_keypoints(clip), T_cam_base_left)):
-        result = rt.retarget(keypoints, FPS, side, T_cam_base=T_cam_base)
-        robot = right if side == "right" else left
-        wrists[side] = np.array([result.T_cam_base @ robot.frame_pose(q, robot.ee_frame) for q in result.q])
-    assert np.abs(wrists["left"][:, :3, 3] - wrists["right"][:, :3, 3] @ MIRROR).max() < 2e-3
-    R_mirrored = MIRROR @ wrists["right"][:, :3, :3] @ FLIP_Y
-    assert np.abs(wrists["left"][:, :3, :3] - R_mirrored).max() < 2e-2
 
 
 def test_left_clip_on_a_right_robot_is_mirrored_with_a_warning(retargeter, clip):

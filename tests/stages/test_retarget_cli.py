@@ -1,8 +1,10 @@
-"""``h2r retarget`` end to end: a good clip, and every kind of bad input (exit 2, one line, no output)."""
+"""``h2r retarget`` end to end: a good clip, ``--hand-scale``, and every kind of bad input (exit 2, one line, no
+output)."""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +14,7 @@ from h2r.formats.hand_clip import HandClip, save_hand_clip
 from h2r.formats.trajectory import load_trajectory, report_path
 from retarget.placement import pose_from_xyz_rpy
 
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "hand_clip.npz"
 K = np.array([[300.0, 0.0, 160.0], [0.0, 300.0, 120.0], [0.0, 0.0, 1.0]])
 T_CAM_BASE = pose_from_xyz_rpy([0.1, 0.45, 1.1, -np.pi / 2, 0.0, 0.3])
 
@@ -112,3 +115,30 @@ def test_mp4_preview_has_every_frame(tmp_path, keypoints):
     assert main(["retarget", str(clip), "-o", str(out), "--mode", "per-frame", "--preview", str(preview)]) == 0
     with imageio.get_reader(preview) as reader:
         assert sum(1 for _ in reader) == len(keypoints)
+
+
+def test_example_clip_auto_scale_beats_the_fixed_one_on_allegro(tmp_path, capsys):
+    """Issue 22: mean fingertip error <= 10 mm with the automatic scale (45 mm class at the fixed 1.6); the hand
+    alone (--no-grasp: the example is a simulated clip, whose objects would pull the fingers onto them)."""
+    errors = {}
+    for scale in ("auto", "1.6"):
+        out = tmp_path / f"traj_{scale}.npz"
+        assert main(["retarget", str(EXAMPLE), "--robot", "panda_allegro", "-o", str(out), "--hand-scale", scale,
+                     "--no-grasp"]) == 0
+        report = json.loads(out.with_suffix(".report.json").read_text())
+        errors[scale] = report["fingertip_err_mm"]["mean"]
+        assert report["hand_scale"]["source"] == ("auto" if scale == "auto" else "given")
+        assert report["fingertip_err_human_mm"]["mean"] == pytest.approx(errors[scale] / report["hand_scale"]["value"])
+        assert report["wrist_pos_err_mm"]["mean"] < 0.05
+        assert report["joint_limit_violations"] == 0 and report["velocity_limit_violations"] == 0
+    assert errors["auto"] <= 10.0 < errors["1.6"]
+    assert "hand scale" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("value", ["-1", "0", "big", "nan"])
+def test_bad_hand_scale_is_a_usage_error_exit_2(tmp_path, capsys, value):
+    out = tmp_path / "traj.npz"
+    code = main(["retarget", str(EXAMPLE), "-o", str(out), f"--hand-scale={value}"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--hand-scale" in err.splitlines()[0] and "Traceback" not in err, err
+    assert not out.exists()
