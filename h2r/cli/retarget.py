@@ -26,6 +26,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "numbers of a 4x4 (row-major); default: placed automatically so the wrist path is reachable "
                         "(write --base-pose=-0.1,... when the first number is negative)")
     add_hand_scale_option(p)
+    p.add_argument("--hand", choices=("right", "left"),
+                   help="of a two-hand clip, the hand a one-arm robot follows")
     p.add_argument("--no-grasp", action="store_true",
                    help="ignore the clip's object geometry (a simulated human clip's scene); by default the fingers "
                         "close on the objects the hand holds")
@@ -79,6 +81,26 @@ def base_pose(text: str | None) -> np.ndarray | None:
     return pose
 
 
+def hand_for_robot(clip, robot: str, hand: str | None, source: str):
+    """The clip's hand that a one-arm ``robot`` follows (``--hand`` picks one of two); a one-line error for a
+    clip and robot with different numbers of hands, naming what to use instead."""
+    from h2r.robots.bimanual import bimanual_names, is_bimanual, load_bimanual
+
+    if is_bimanual(robot):
+        if not clip.is_bimanual:
+            arm = load_bimanual(robot).arms[clip.side].name
+            raise H2RError(f"{source}: a one-hand clip ({clip.side}), but {robot} has two arms; use --robot {arm} "
+                           "for one hand, or a two-hand clip")
+        raise H2RError(f"{source}: two-arm retargeting is not in `h2r retarget` yet (retarget.bimanual solves it); "
+                       f"pass --hand right or --hand left with a one-arm robot")
+    if hand is not None:
+        return clip.one_hand(hand)
+    if clip.is_bimanual:
+        raise H2RError(f"{source}: a two-hand clip, but {robot} has one arm; pass --hand right or --hand left to "
+                       f"follow one hand, or a two-arm robot ({', '.join(bimanual_names())})")
+    return clip
+
+
 def run(args: argparse.Namespace) -> int:
     from h2r.formats.hand_clip import load_hand_clip
     from h2r.formats.scene_truth import SCENE_KEYS, load_scene_truth
@@ -93,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     for output in (args.output, args.report, args.preview):
         if output:
             check_writable(output)
-    clip = load_hand_clip(args.clip)
+    clip = hand_for_robot(load_hand_clip(args.clip), args.robot, args.hand, args.clip)
     truth = None
     if not args.no_grasp and set(SCENE_KEYS) <= set(np.load(args.clip, allow_pickle=False).files):
         truth = load_scene_truth(args.clip, clip)

@@ -112,3 +112,30 @@ def test_automatic_placement_puts_both_bases_on_one_level_plane(pair):
     assert result.report["arm_gap_mm"]["min"] > 20.0
     for side in ("right", "left"):
         assert result.report[side]["joint_limit_violations"] == 0
+
+
+def _clip_file(tmp_path, two_hands: bool):
+    from h2r.formats.hand_clip import HandClip, save_hand_clip
+
+    rng = np.random.default_rng(0)
+    right = rng.uniform(-0.05, 0.05, (3, 21, 3)) + np.array([0.1, 0.0, 0.6])
+    left = right + np.array([-0.2, 0.0, 0.0])
+    K = np.array([[500.0, 0.0, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 1.0]])
+    clip = HandClip(keypoints=right, fps=30.0, K=K, image_size=(480, 640), side="right",
+                    second_keypoints=left if two_hands else None)
+    save_hand_clip(tmp_path / "clip.npz", clip)
+    return str(tmp_path / "clip.npz")
+
+
+@pytest.mark.parametrize("two_hands, robot, needles", [
+    (False, "bimanual_panda_inspire", ("one-hand clip (right)", "has two arms", "--robot panda_inspire")),
+    (True, "panda_inspire", ("two-hand clip", "has one arm", "--hand right or --hand left", "bimanual_panda_inspire")),
+])
+def test_cli_hand_count_mismatch_gets_one_line_and_exit_2(tmp_path, capsys, two_hands, robot, needles):
+    from h2r.cli import main
+
+    code = main(["retarget", _clip_file(tmp_path, two_hands), "--robot", robot, "-o", str(tmp_path / "q.npz")])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert all(needle in err for needle in needles), err
+    assert not (tmp_path / "q.npz").exists()
