@@ -95,6 +95,7 @@ class BundleRenderer:
                              robot_depth=streams.depth_m, eef_depth=streams.eef_depth_m, robot_seg=streams.seg,
                              meta=self.meta)
 
+
 def composite_video(bundle: StreamsBundle) -> np.ndarray:
     """The rendered robot over the hand-free scene (T, H, W, 3): the model-free view.
 
