@@ -1,13 +1,13 @@
 """MediaPipe Hands as a `HandDetector`, run by a separate Python environment.
 
 ``mediapipe==0.10.21`` is the last wheel that bundles the hand models (so it runs offline), and it
-pins ``numpy<2``, so it lives in its own environment and never constrains h2r's install::
-
-    python3.11 -m venv ~/.h2r-mediapipe && ~/.h2r-mediapipe/bin/pip install mediapipe==0.10.21
-    export H2R_MEDIAPIPE_PYTHON=~/.h2r-mediapipe/bin/python
+pins ``numpy<2`` and ``protobuf<5``, so it lives in its own environment and never constrains h2r's
+install. ``./bootstrap.sh video`` makes it at ``.venv-mediapipe/`` in the repository root, where it is
+found by itself; ``$H2R_MEDIAPIPE_PYTHON`` (an interpreter with mediapipe) takes precedence.
 
 `MediaPipeDetector` hands the frames to ``mediapipe_worker.py`` (numpy + mediapipe only) in that
-interpreter through temporary ``.npy``/``.npz`` files.
+interpreter through temporary ``.npy``/``.npz`` files. ``python -m h2r.datasets.mediapipe_hands`` runs
+it on one blank frame, a check of the set-up.
 """
 
 from __future__ import annotations
@@ -26,8 +26,9 @@ from h2r.io import load_npz
 
 PYTHON_ENV = "H2R_MEDIAPIPE_PYTHON"
 WORKER = Path(__file__).with_name("mediapipe_worker.py")
-SETUP_HINT = (f"install mediapipe==0.10.21 in its own venv (python3.11 -m venv ~/.h2r-mediapipe && "
-              f"~/.h2r-mediapipe/bin/pip install mediapipe==0.10.21) and set {PYTHON_ENV}=~/.h2r-mediapipe/bin/python")
+DEFAULT_PYTHON = Path(__file__).resolve().parents[2] / ".venv-mediapipe" / "bin" / "python"
+SETUP_HINT = (f"run ./bootstrap.sh video (installs mediapipe==0.10.21 in its own venv at {DEFAULT_PYTHON.parents[1]}), "
+              f"or set {PYTHON_ENV} to a Python that has mediapipe==0.10.21")
 
 
 @dataclass(frozen=True)
@@ -40,10 +41,12 @@ class MediaPipeDetector:
 
     @classmethod
     def from_env(cls) -> MediaPipeDetector:
-        """The detector whose interpreter ``$H2R_MEDIAPIPE_PYTHON`` names."""
+        """The detector whose interpreter ``$H2R_MEDIAPIPE_PYTHON`` names, else ``.venv-mediapipe``'s."""
         python = os.environ.get(PYTHON_ENV)
         if not python:
-            raise H2RError(f"no hand-landmark detector for videos: {SETUP_HINT}")
+            if not DEFAULT_PYTHON.is_file():
+                raise H2RError(f"no hand-landmark detector for videos: {SETUP_HINT}")
+            return cls(python=str(DEFAULT_PYTHON))
         if not Path(python).expanduser().is_file():
             raise H2RError(f"{PYTHON_ENV}={python} is not a file; {SETUP_HINT}")
         return cls(python=str(Path(python).expanduser()))
@@ -54,7 +57,7 @@ class MediaPipeDetector:
             np.save(frames, np.ascontiguousarray(rgb, dtype=np.uint8))
             try:
                 done = subprocess.run([self.python, str(WORKER), str(frames), str(result), side,
-                                       str(self.min_confidence)], capture_output=True, text=True,
+                                       str(self.min_confidence)], capture_output=True, text=True, check=False,
                                       timeout=self.timeout_s)
             except (OSError, subprocess.TimeoutExpired) as exc:
                 raise H2RError(f"MediaPipe worker did not run ({exc}); {SETUP_HINT}") from None
@@ -63,3 +66,12 @@ class MediaPipeDetector:
                 raise H2RError(f"MediaPipe worker failed: {last}")
             arrays = load_npz(result)
         return HandLandmarks(uv=arrays["uv"], relative_m=arrays["relative_m"])
+
+
+if __name__ == "__main__":
+    try:
+        detector = MediaPipeDetector.from_env()
+        detector(np.zeros((1, 64, 64, 3), np.uint8), "right")
+    except H2RError as exc:
+        raise SystemExit(f"error: {exc}") from None
+    print(f"MediaPipe Hands runs ({detector.python}); convert a video: .venv/bin/h2r convert VIDEO.mp4 -o OUT_DIR")

@@ -155,7 +155,8 @@ def test_mediapipe_worker_picks_the_requested_hand(tmp_path, monkeypatch):
     assert np.isnan(landmarks.uv[1]).all() and np.isnan(landmarks.relative_m[1]).all()
 
 
-def test_mediapipe_detector_without_an_environment_explains_the_setup(monkeypatch):
+def test_mediapipe_detector_without_an_environment_explains_the_setup(monkeypatch, tmp_path):
     monkeypatch.delenv("H2R_MEDIAPIPE_PYTHON", raising=False)
+    monkeypatch.setattr("h2r.datasets.mediapipe_hands.DEFAULT_PYTHON", tmp_path / "absent")
     with pytest.raises(H2RError, match="mediapipe==0.10.21 in its own venv"):
         MediaPipeDetector.from_env()
