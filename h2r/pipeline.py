@@ -5,7 +5,7 @@ Each stage is a function of its own (the paper's operators, `h2r.stages`), usabl
 >>> from h2r.stages.conditions import render_stage
 >>> from h2r.stages.generation import generate_stage
 >>> fmt, clip = load_input("examples/hand_clip.npz")
->>> trajectory, report = retarget_stage(clip, ConvertConfig())
+>>> trajectory, report = retarget_stage(clip, ConvertConfig(), source="examples/hand_clip.npz")
 >>> bundle = render_stage(trajectory, clip)
 >>> video, info = generate_stage(bundle, trajectory, clip, default_model_path())
 
@@ -61,6 +61,9 @@ class ConvertConfig:
     """Robot base pose in the camera frame (4x4); None places the robot automatically."""
     hand_scale: float | None = None
     """Robot hand size / human hand size; None fits it to the clip's hand (see ``retarget.hand_scale``)."""
+    grasp: bool = True
+    """Close the fingers on the objects the hand holds when the input carries their geometry (a simulated human
+    clip); False: the hand alone (``--no-grasp``)."""
     nominalize: bool = False
     """Replay the retargeted joints through the robot-only MuJoCo controller before rendering."""
     size: tuple[int, int] | None = None
@@ -99,17 +102,20 @@ def load_input(path: str | os.PathLike, **loader_options: Any) -> tuple[str, Han
     return fmt, clip
 
 
-def retarget_stage(clip: HandClip, cfg: ConvertConfig, robot: Robot | None = None
-                   ) -> tuple[Trajectory, dict[str, Any]]:
+def retarget_stage(clip: HandClip, cfg: ConvertConfig, robot: Robot | None = None,
+                   source: str | os.PathLike | None = None) -> tuple[Trajectory, dict[str, Any]]:
     """Hand keypoints → the robot's joint trajectory and the retargeting report, with ``cfg``'s options
-    (`h2r.stages.retargeting`); ``robot`` is ``cfg.robot`` when the caller has it (default: looked up)."""
-    from h2r.stages.retargeting import default_config, retarget_clip
+    (`h2r.stages.retargeting`); ``robot`` is ``cfg.robot`` when the caller has it (default: looked up). ``source``
+    is the file the clip was loaded from: its object geometry, when it has some, turns the grasp terms on
+    (``cfg.grasp``; `h2r.stages.retargeting.grasp_truth` decides, as for ``h2r retarget``)."""
+    from h2r.stages.retargeting import default_config, grasp_truth, retarget_clip
 
     robot = robot or load_robot(cfg.robot)
     T_cam_base = None if cfg.T_cam_base is None else np.asarray(cfg.T_cam_base, dtype=np.float64)
     config = None if cfg.hand_scale is None else default_config(robot, hand_scale=cfg.hand_scale)
+    truth, why_off = grasp_truth(source, clip, cfg.grasp)
     trajectory, result = retarget_clip(clip, cfg.robot, mode=cfg.mode, T_cam_base=T_cam_base, config=config,
-                                       robot=robot)
+                                       truth=truth, robot=robot, why_off=why_off)
     return trajectory, result.report
 
 
@@ -154,7 +160,7 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
         fmt, clip = timed("load", load_input, input_path, frames_on_disk=True, **loader_options)
         require_scene_images(clip)
         progress("retarget", None)
-        trajectory, retarget_report = timed("retarget", retarget_stage, clip, cfg, robot)
+        trajectory, retarget_report = timed("retarget", retarget_stage, clip, cfg, robot, input_path)
         warnings += retarget_report.get("warnings", [])
         nominal_report = None
         if cfg.nominalize:

@@ -49,9 +49,11 @@ AGGREGATE = ("mean over clips of the per-clip values (clips where the metric is 
 
 @dataclass(frozen=True)
 class ScoreConfig:
-    """What to score with: the robot, the world model (None: no ``model`` method) and its sampling."""
+    """What to score with: the robot, the grasp terms (``--no-grasp``: off), the world model (None: no ``model``
+    method) and its sampling."""
 
     robot: str = DEFAULT_ROBOT
+    grasp: bool = True
     model: str | None = None
     steps: int | None = None
     seed: int = 0
@@ -122,7 +124,8 @@ def video_scores(video: np.ndarray, gt: GroundTruth, object_px: np.ndarray) -> d
 
 
 def score_clip(path: str | os.PathLike, cfg: ScoreConfig) -> ClipScore:
-    """Convert one clip as ``h2r convert`` does, render its ground truth, score every method, replay its grasp."""
+    """Convert one clip as ``h2r convert`` does (the grasp terms on its objects unless ``cfg.grasp`` is False),
+    render its ground truth, score every method, replay its grasp."""
     from h2r.overlay import overlay_video
     from h2r.pipeline import ConvertConfig, load_input, retarget_stage
     from h2r.sim.grasp_replay import replay_grasp
@@ -134,8 +137,8 @@ def score_clip(path: str | os.PathLike, cfg: ScoreConfig) -> ClipScore:
     start = time.perf_counter()
     _, clip = load_input(path)
     truth = load_scene_truth(path, clip)
-    convert_cfg = ConvertConfig(robot=cfg.robot, model=cfg.model, steps=cfg.steps, seed=cfg.seed)
-    trajectory, retarget_report = retarget_stage(clip, convert_cfg)
+    convert_cfg = ConvertConfig(robot=cfg.robot, grasp=cfg.grasp, model=cfg.model, steps=cfg.steps, seed=cfg.seed)
+    trajectory, retarget_report = retarget_stage(clip, convert_cfg, source=path)
     bundle = render_stage(trajectory, clip)
     videos = {}
     if cfg.model is not None:
@@ -150,8 +153,8 @@ def score_clip(path: str | os.PathLike, cfg: ScoreConfig) -> ClipScore:
         "clip": str(path), "task": truth.task, "frames": clip.num_frames,
         "moved_objects": [n for n, m in zip(truth.object_names, truth.moved) if m],
         "object_px": int(object_px.sum()), "robot_px": int(gt.robot_mask.sum()),
-        "retarget": {k: retarget_report[k]["mean"] for k in ("wrist_pos_err_mm", "fingertip_err_mm")
-                     if k in retarget_report},
+        "retarget": {**{k: retarget_report[k]["mean"] for k in ("wrist_pos_err_mm", "fingertip_err_mm")
+                        if k in retarget_report}, "grasp": retarget_report["grasp"]["why"]},
         "methods": {name: video_scores(video, gt, object_px) for name, video in videos.items()},
         "blur": {f"{s:g}": video_scores(blurred(bundle.static_rgb, s), gt, object_px) for s in BLUR_PX},
         "grasp_replay": replay.to_json(), "seconds": round(time.perf_counter() - start, 2)}
@@ -215,7 +218,9 @@ def summarise(records: list[dict]) -> dict[str, Any]:
              "clips": len(judged), "clips_without_moved_objects": len(replays) - len(judged),
              "object_final_err_m": {"mean": float(errors.mean()) if len(errors) else math.nan,
                                     "p95": float(np.quantile(errors, 0.95)) if len(errors) else math.nan},
-             "note": "clips in which the hand moves no object are left out of the rate"}
+             "grasp_terms_on_clips": sum(r["retarget"]["grasp"].startswith("on") for r in records),
+             "note": "clips in which the hand moves no object are left out of the rate; grasp_terms_on_clips: "
+                     "clips retargeted with the grasp terms (`h2r.stages.retargeting.grasp_truth`)"}
     return {"summary": summary, "blur_px": float(blur_px), "blur_chosen_by": blur_by, "differences": differences,
             "grasp_replay": grasp}
 
@@ -252,7 +257,8 @@ def score(paths: list[Path], cfg: ScoreConfig, workers: int = 1,
     rows["blur"] = blurred(best.strip["static frames"], results["blur_px"])
     rows = {k: rows[k] for k in ("human input", "ground truth", "model", "static", "composite", "blur", "overlay")
             if k in rows}
-    meta = {"robot": cfg.robot, "model": cfg.model, "steps": cfg.steps, "seed": cfg.seed, "aggregate": AGGREGATE,
+    meta = {"robot": cfg.robot, "grasp": cfg.grasp, "model": cfg.model, "steps": cfg.steps, "seed": cfg.seed,
+            "aggregate": AGGREGATE,
             "strip": {"clip": best.record["clip"], "rows": list(rows)}, "provenance": provenance()}
     return json_ready({"clips": ordered, **results, **meta}), frame_strip(rows, STRIP_FRAMES)
 

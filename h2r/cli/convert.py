@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from h2r.cli._common import SIDES, nonnegative_int, parse_size, positive_int, print_json, progress_bar
-from h2r.cli.retarget import MODES, add_hand_scale_option, base_pose
+from h2r.cli.retarget import MODES, add_grasp_option, add_hand_scale_option, base_pose
 from h2r.conventions import DEFAULT_ROBOT
 
 if TYPE_CHECKING:
@@ -41,6 +41,7 @@ def add_conversion_options(p: argparse.ArgumentParser) -> None:
                    help="robot name (see `h2r robots`) or robot .yaml file (default %(default)s)")
     p.add_argument("--mode", choices=MODES, default="trajectory", help="retargeting solver (default trajectory)")
     add_hand_scale_option(p)
+    add_grasp_option(p)
     p.add_argument("--nominalize", action="store_true",
                    help="replay the retargeted joints through the robot-only MuJoCo controller before rendering")
     p.add_argument("--size", type=parse_size, help="stream size HxW (default: the input's image size)")
@@ -56,8 +57,8 @@ def conversion_config(args: argparse.Namespace, T_cam_base: np.ndarray | None = 
     """The ``ConvertConfig`` that the options of ``add_conversion_options`` describe."""
     from h2r.pipeline import ConvertConfig
 
-    return ConvertConfig(robot=args.robot, mode=args.mode, hand_scale=args.hand_scale, nominalize=args.nominalize,
-                         size=args.size,
+    return ConvertConfig(robot=args.robot, mode=args.mode, hand_scale=args.hand_scale, grasp=not args.no_grasp,
+                         nominalize=args.nominalize, size=args.size,
                          T_cam_base=None if T_cam_base is None else tuple(map(tuple, T_cam_base.tolist())),
                          generate=not args.no_generate, model=args.model, steps=args.steps, seed=args.seed)
 
@@ -98,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{args.input}: {report['input_format']}, {report['frames']} frames at {report['fps']:g} fps -> {out}/")
     print(f"  robot {report['robot']}: wrist error {r['wrist_pos_err_mm']['mean']:.1f} mm, fingertip error "
           f"{r['fingertip_err_mm']['mean']:.1f} mm (mean)")
+    print(f"  grasp: {r['grasp']['why']}")
     print(f"  outputs: {', '.join(report['outputs'])}")
     print("  timings: " + ", ".join(f"{k} {v:.1f} s" for k, v in report["timings_s"].items()))
     for warning in report["warnings"]:

@@ -28,9 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_hand_scale_option(p)
     p.add_argument("--hand", choices=("right", "left"),
                    help="of a two-hand clip, the hand a one-arm robot follows")
-    p.add_argument("--no-grasp", action="store_true",
-                   help="ignore the clip's object geometry (a simulated human clip's scene); by default the fingers "
-                        "close on the objects the hand holds")
+    add_grasp_option(p)
     p.add_argument("--preview", help="also write a .png (a strip of frames) or .mp4 preview of the fit")
     p.set_defaults(func=run)
 
@@ -41,6 +39,13 @@ def add_hand_scale_option(p: argparse.ArgumentParser) -> None:
                    help="robot hand size / human hand size; auto (default): fitted to the clip's measured bone "
                         "lengths so its open and closed fingertips map into the robot's reach (the robot's fixed "
                         "value when the clip does not show every finger joint)")
+
+
+def add_grasp_option(p: argparse.ArgumentParser) -> None:
+    """``--no-grasp``, shared by ``retarget``, the conversions and ``score``."""
+    p.add_argument("--no-grasp", action="store_true",
+                   help="ignore the clip's object geometry (a simulated human clip's scene); by default the fingers "
+                        "close on the objects the hand holds")
 
 
 def hand_scale(text: str) -> float | None:
@@ -103,11 +108,10 @@ def hand_for_robot(clip, robot: str, hand: str | None, source: str):
 
 def run(args: argparse.Namespace) -> int:
     from h2r.formats.hand_clip import load_hand_clip
-    from h2r.formats.scene_truth import SCENE_KEYS, load_scene_truth
     from h2r.formats.trajectory import save_trajectory
     from h2r.io import check_writable
     from h2r.robots import load_robot
-    from h2r.stages.retargeting import default_config, retarget_clip
+    from h2r.stages.retargeting import default_config, grasp_truth, retarget_clip
 
     if args.preview and not args.preview.lower().endswith((".png", ".mp4")):
         raise H2RError(f"{args.preview}: preview must be a .png or .mp4 file")
@@ -116,12 +120,10 @@ def run(args: argparse.Namespace) -> int:
         if output:
             check_writable(output)
     clip = hand_for_robot(load_hand_clip(args.clip), args.robot, args.hand, args.clip)
-    truth = None
-    if not args.no_grasp and set(SCENE_KEYS) <= set(np.load(args.clip, allow_pickle=False).files):
-        truth = load_scene_truth(args.clip, clip)
+    truth, why_off = grasp_truth(args.clip, clip, not args.no_grasp)
     config = None if args.hand_scale is None else default_config(load_robot(args.robot), hand_scale=args.hand_scale)
     trajectory, result = retarget_clip(clip, args.robot, mode=args.mode, T_cam_base=T_cam_base, config=config,
-                                       truth=truth)
+                                       truth=truth, why_off=why_off)
     save_trajectory(args.output, trajectory, result.report, args.report)
     if args.preview:
         from h2r.retarget_preview import write_preview
@@ -134,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
           f"error {r['fingertip_err_mm']['mean']:.1f} mm mean ({r['fingertip_err_human_mm']['mean']:.1f} human mm"
           f"{human}), {r['solve_time_s']:.2f} s ({r['solver']})")
     grasp = r["grasp"]
-    print(f"grasp: on, {grasp['held_frames']} frames held" if grasp["enabled"] else f"grasp: off ({grasp['note']})")
+    print(f"grasp: {grasp['why']}" + (f", {grasp['held_frames']} frames held" if grasp["enabled"] else ""))
     for warning in r["warnings"]:
         print(f"warning: {warning}")
     return 0

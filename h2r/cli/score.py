@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from h2r.cli._common import nonnegative_int, positive_int, progress_bar
+from h2r.cli.retarget import add_grasp_option
 from h2r.conventions import DEFAULT_ROBOT
 from h2r.errors import H2RError
 
@@ -20,6 +21,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("folders", nargs="+", metavar="DIR", help="folder(s) of simulated human clips (.npz)")
     p.add_argument("--robot", default=DEFAULT_ROBOT,
                    help="robot name (see `h2r robots`) or robot .yaml file (default %(default)s)")
+    add_grasp_option(p)
     p.add_argument("--model", help="world-model checkpoint (default: checkpoints/default when present)")
     p.add_argument("--steps", type=positive_int, help="sampling steps (default: the model's)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="sampling seed (default 0, as convert)")
@@ -49,8 +51,8 @@ def run(args: argparse.Namespace) -> int:
     if args.strip:
         _check_output(args.strip, ".png", "--strip")
     model = args.model or default_model_path()
-    cfg = ScoreConfig(robot=args.robot, model=None if model is None else str(model), steps=args.steps,
-                      seed=args.seed)
+    cfg = ScoreConfig(robot=args.robot, grasp=not args.no_grasp, model=None if model is None else str(model),
+                      steps=args.steps, seed=args.seed)
     paths = check_inputs(args.folders, cfg, args.limit)
     with progress_bar(len(paths), "score", unit="clip") as bar:
         results, strip = score(paths, cfg, args.workers, on_clip=lambda: bar.update(1))
@@ -67,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
                                                                                     "robot_psnr")))
     replay = results["grasp_replay"]
     print(f"  grasp replay: success {_text(replay['success_rate'])} over {replay['clips']} clips "
-          f"({replay['clips_without_moved_objects']} without moved objects left out)")
+          f"({replay['clips_without_moved_objects']} without moved objects left out; grasp terms on "
+          f"{replay['grasp_terms_on_clips']} of {len(paths)} clips)")
     return 0
 
 

@@ -8,19 +8,22 @@ Per-robot weight defaults live in :data:`CONFIG_OVERRIDES` (keyed by the robot's
 
 A simulated human clip's scene truth (``h2r humansim``) gives the objects' geometry (`clip_objects`): each
 object's MuJoCo primitive and its pose per frame, handed to the library as plain arrays so that the robot's
-fingers close on the objects the hand holds (``retarget.grasp``).
+fingers close on the objects the hand holds (``retarget.grasp``). `grasp_truth` decides, for every command that
+retargets a clip file (``retarget``, ``convert``, ``score``), whether they do; the report's ``grasp.why`` says why.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 
 from h2r.errors import H2RError
 from h2r.formats.hand_clip import HandClip, check_hand_geometry
-from h2r.formats.scene_truth import SceneTruth
+from h2r.formats.scene_truth import SCENE_KEYS, SceneTruth, load_scene_truth
 from h2r.formats.trajectory import Trajectory
 from h2r.robots import Robot, load_robot
 from retarget.errors import RetargetError
@@ -29,6 +32,8 @@ from retarget.placement import UP_CAM, table_plane
 from retarget.retargeter import Retargeter, RetargetResult
 from retarget.spec import RetargetConfig, RetargetSpec
 
+GRASP_OFF = "off: turned off (--no-grasp)"
+GRASP_UNKNOWN = "off: no object geometry known (only a simulated human clip, `h2r humansim`, carries it)"
 APPROACH_AXES = {"panda_hand": (0.0, 0.0, 1.0)}  # a gripper grasps along its fingers (default: the palm normal)
 CONFIG_OVERRIDES: dict[str, dict] = {
     # A parallel gripper has two "fingertips" and no intermediates: its pinch is its whole motion.
@@ -146,14 +151,27 @@ def clip_objects(clip: HandClip, truth: SceneTruth) -> list[ObjectGeometry]:
     return objects
 
 
+def grasp_truth(path: str | os.PathLike | None, clip: HandClip, grasp: bool = True) -> tuple[SceneTruth | None, str]:
+    """``(truth, why_off)``: the scene truth whose objects the fingers close on, for ``clip`` loaded from ``path``
+    (None: the grasp terms stay off, for ``why_off``): the file's when it is a simulated human clip and ``grasp``."""
+    if not grasp:
+        return None, GRASP_OFF
+    if path is None or Path(path).suffix.lower() != ".npz" or not Path(path).is_file():
+        return None, GRASP_UNKNOWN
+    with np.load(path, allow_pickle=False) as data:
+        if not set(SCENE_KEYS) <= set(data.files):
+            return None, GRASP_UNKNOWN
+    return load_scene_truth(path, clip), GRASP_UNKNOWN
+
+
 def retarget_clip(clip: HandClip, robot_name: str, mode: str = "trajectory", T_cam_base: np.ndarray | None = None,
-                  config: RetargetConfig | None = None, truth: SceneTruth | None = None, robot: Robot | None = None
-                  ) -> tuple[Trajectory, RetargetResult]:
+                  config: RetargetConfig | None = None, truth: SceneTruth | None = None, robot: Robot | None = None,
+                  why_off: str = GRASP_UNKNOWN) -> tuple[Trajectory, RetargetResult]:
     """Retarget a hand clip onto a registered robot (or a robot YAML file); a degenerate hand is refused first.
 
-    With the clip's scene ``truth`` the fingers close on the objects the hand holds (``retarget.grasp``).
-    ``robot_name`` is what the trajectory records; ``robot`` is that robot when the caller has it (default: looked
-    up).
+    With the clip's scene ``truth`` the fingers close on the objects the hand holds (``retarget.grasp``); without
+    it the report's ``grasp.why`` is ``why_off`` (`grasp_truth` gives both). ``robot_name`` is what the trajectory
+    records; ``robot`` is that robot when the caller has it (default: looked up).
     """
     check_hand_geometry(clip)
     robot = robot or load_robot(robot_name)
@@ -164,6 +182,10 @@ def retarget_clip(clip: HandClip, robot_name: str, mode: str = "trajectory", T_c
                                  mode=mode, up_cam=up_cam, table_height_m=table_height_m, objects=objects)
     trajectory = Trajectory(q=result.q, joint_names=robot.joint_names, fps=clip.fps, robot=robot_name,
                             T_cam_base=result.T_cam_base)
+    grasp = result.report["grasp"]
+    why = f"on: {len(objects)} objects of the clip's scene" if grasp["enabled"] else \
+        why_off if truth is None else "off: the clip's scene has no objects"
     report = {"robot": robot_name, "clip_side": clip.side,
-              "placement": "given" if T_cam_base is not None else placement, **result.report}
+              "placement": "given" if T_cam_base is not None else placement, **result.report,
+              "grasp": {"why": why, **grasp}}
     return trajectory, dataclasses.replace(result, report=report)
