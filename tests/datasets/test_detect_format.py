@@ -27,6 +27,7 @@ def test_each_format_is_detected_and_loaded(tmp_path, monkeypatch):
     kind, from_video = load_hand_data(tmp_path / "hand.MP4", detector=FakeDetector(_true_keypoints()))
     assert kind == "video" and from_video.num_frames == 3
     monkeypatch.delenv("H2R_MEDIAPIPE_PYTHON", raising=False)
+    monkeypatch.setattr("h2r.datasets.mediapipe_hands.DEFAULT_PYTHON", tmp_path / "absent")  # no ./bootstrap.sh video
     with pytest.raises(H2RError, match="H2R_MEDIAPIPE_PYTHON"):
         load_hand_data(tmp_path / "hand.MP4")
 

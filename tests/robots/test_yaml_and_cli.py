@@ -13,6 +13,7 @@ import pytest
 from h2r.cli import main
 from h2r.errors import H2RError
 from h2r.robots import load_robot, robot_names
+from h2r.robots.bimanual import bimanual_names
 from h2r.robots.erd import robots_dir
 from tests.robots.conftest import random_q
 
@@ -85,9 +86,10 @@ def test_bad_yaml_gives_a_one_line_error(tmp_path, capsys, edit, needle):
 def test_cli_json_lists_the_robots(capsys):
     code, out, _ = run_cli(capsys, "--json")
     rows = json.loads(out)
-    assert code == 0 and len(rows) >= 5 and [r["name"] for r in rows] == robot_names()
+    assert code == 0 and len(rows) >= 5 and [r["name"] for r in rows] == robot_names() + bimanual_names()
     keys = {"name", "arm", "hand", "dof_arm", "dof_hand_actuated", "joint_names", "ee_frame", "fingertip_frames"}
-    for row in rows:
+    assert all(len(row["arms"]) == 2 for row in rows if row["name"] in bimanual_names())
+    for row in (row for row in rows if row["name"] not in bimanual_names()):
         assert keys <= set(row)
         assert row["dof_arm"] + row["dof_hand_actuated"] == len(row["joint_names"])
 
