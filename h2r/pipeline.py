@@ -61,9 +61,9 @@ class ConvertConfig:
     """Robot base pose in the camera frame (4x4); None places the robot automatically."""
     hand_scale: float | None = None
     """Robot hand size / human hand size; None fits it to the clip's hand (see ``retarget.hand_scale``)."""
-    grasp: bool = True
+    grasp: bool = False
     """Close the fingers on the objects the hand holds when the input carries their geometry (a simulated human
-    clip); False: the hand alone (``--no-grasp``)."""
+    clip; ``--grasp``); False: the hand alone."""
     nominalize: bool = False
     """Replay the retargeted joints through the robot-only MuJoCo controller before rendering."""
     size: tuple[int, int] | None = None

@@ -49,11 +49,11 @@ AGGREGATE = ("mean over clips of the per-clip values (clips where the metric is 
 
 @dataclass(frozen=True)
 class ScoreConfig:
-    """What to score with: the robot, the grasp terms (``--no-grasp``: off), the world model (None: no ``model``
+    """What to score with: the robot, the grasp terms (``--grasp``: on), the world model (None: no ``model``
     method) and its sampling."""
 
     robot: str = DEFAULT_ROBOT
-    grasp: bool = True
+    grasp: bool = False
     model: str | None = None
     steps: int | None = None
     seed: int = 0

@@ -57,7 +57,7 @@ def conversion_config(args: argparse.Namespace, T_cam_base: np.ndarray | None = 
     """The ``ConvertConfig`` that the options of ``add_conversion_options`` describe."""
     from h2r.pipeline import ConvertConfig
 
-    return ConvertConfig(robot=args.robot, mode=args.mode, hand_scale=args.hand_scale, grasp=not args.no_grasp,
+    return ConvertConfig(robot=args.robot, mode=args.mode, hand_scale=args.hand_scale, grasp=args.grasp,
                          nominalize=args.nominalize, size=args.size,
                          T_cam_base=None if T_cam_base is None else tuple(map(tuple, T_cam_base.tolist())),
                          generate=not args.no_generate, model=args.model, steps=args.steps, seed=args.seed)

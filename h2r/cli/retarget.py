@@ -42,10 +42,10 @@ def add_hand_scale_option(p: argparse.ArgumentParser) -> None:
 
 
 def add_grasp_option(p: argparse.ArgumentParser) -> None:
-    """``--no-grasp``, shared by ``retarget``, the conversions and ``score``."""
-    p.add_argument("--no-grasp", action="store_true",
-                   help="ignore the clip's object geometry (a simulated human clip's scene); by default the fingers "
-                        "close on the objects the hand holds")
+    """``--grasp``, shared by ``retarget``, the conversions and ``score``."""
+    p.add_argument("--grasp", action="store_true",
+                   help="close the fingers on the objects the hand holds, from the clip's object geometry (a simulated "
+                        "human clip's scene); off by default: the terms still pull the wrist tens of mm off the hand")
 
 
 def hand_scale(text: str) -> float | None:
@@ -120,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
         if output:
             check_writable(output)
     clip = hand_for_robot(load_hand_clip(args.clip), args.robot, args.hand, args.clip)
-    truth, why_off = grasp_truth(args.clip, clip, not args.no_grasp)
+    truth, why_off = grasp_truth(args.clip, clip, args.grasp)
     config = None if args.hand_scale is None else default_config(load_robot(args.robot), hand_scale=args.hand_scale)
     trajectory, result = retarget_clip(clip, args.robot, mode=args.mode, T_cam_base=T_cam_base, config=config,
                                        truth=truth, why_off=why_off)

@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     if args.strip:
         _check_output(args.strip, ".png", "--strip")
     model = args.model or default_model_path()
-    cfg = ScoreConfig(robot=args.robot, grasp=not args.no_grasp, model=None if model is None else str(model),
+    cfg = ScoreConfig(robot=args.robot, grasp=args.grasp, model=None if model is None else str(model),
                       steps=args.steps, seed=args.seed)
     paths = check_inputs(args.folders, cfg, args.limit)
     with progress_bar(len(paths), "score", unit="clip") as bar:

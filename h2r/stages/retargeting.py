@@ -32,7 +32,7 @@ from retarget.placement import UP_CAM, table_plane
 from retarget.retargeter import Retargeter, RetargetResult
 from retarget.spec import RetargetConfig, RetargetSpec
 
-GRASP_OFF = "off: turned off (--no-grasp)"
+GRASP_OFF = "off: not asked for (--grasp turns the grasp terms on; they still cost the wrist, issue #22)"
 GRASP_UNKNOWN = "off: no object geometry known (only a simulated human clip, `h2r humansim`, carries it)"
 APPROACH_AXES = {"panda_hand": (0.0, 0.0, 1.0)}  # a gripper grasps along its fingers (default: the palm normal)
 CONFIG_OVERRIDES: dict[str, dict] = {
@@ -151,7 +151,7 @@ def clip_objects(clip: HandClip, truth: SceneTruth) -> list[ObjectGeometry]:
     return objects
 
 
-def grasp_truth(path: str | os.PathLike | None, clip: HandClip, grasp: bool = True) -> tuple[SceneTruth | None, str]:
+def grasp_truth(path: str | os.PathLike | None, clip: HandClip, grasp: bool = False) -> tuple[SceneTruth | None, str]:
     """``(truth, why_off)``: the scene truth whose objects the fingers close on, for ``clip`` loaded from ``path``
     (None: the grasp terms stay off, for ``why_off``): the file's when it is a simulated human clip and ``grasp``."""
     if not grasp:

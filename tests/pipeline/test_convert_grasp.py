@@ -1,5 +1,5 @@
 """``h2r convert`` closes the fingers on a simulated human clip's objects (issue 22), as ``h2r retarget`` does;
-``--no-grasp`` gives the hand-alone trajectory bit for bit; a plain hand clip says no geometry is known."""
+without ``--grasp`` the trajectory is the hand-alone one bit for bit; a plain hand clip says no geometry is known."""
 
 from __future__ import annotations
 
@@ -39,9 +39,9 @@ def lift_clip(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def converted(lift_clip, tmp_path_factory):
-    """``h2r convert --no-generate`` of the lift, with and without ``--no-grasp``: (report, trajectory) each."""
+    """``h2r convert --no-generate`` of the lift, with and without ``--grasp``: (report, trajectory) each."""
     out = {}
-    for name, flags in (("on", []), ("off", ["--no-grasp"])):
+    for name, flags in (("on", ["--grasp"]), ("off", [])):
         folder = tmp_path_factory.mktemp(f"convert_{name}") / "out"
         assert main(["convert", str(lift_clip), "-o", str(folder), "--no-generate", *flags]) == 0
         out[name] = json.loads((folder / "report.json").read_text()), load_trajectory(folder / "trajectory.npz")
@@ -55,7 +55,7 @@ def test_convert_report_says_whether_the_grasp_terms_were_on(converted):
     assert off["enabled"] is False and off["why"] == GRASP_OFF
 
 
-def test_no_grasp_gives_the_hand_alone_trajectory_bit_for_bit(converted, lift_clip):
+def test_without_grasp_it_is_the_hand_alone_trajectory_bit_for_bit(converted, lift_clip):
     """The trajectory convert wrote before the grasp terms reached it: the clip retargeted with no objects."""
     alone, _ = retarget_clip(load_hand_clip(lift_clip), ConvertConfig().robot)
     off, on = converted["off"][1], converted["on"][1]
@@ -66,17 +66,17 @@ def test_no_grasp_gives_the_hand_alone_trajectory_bit_for_bit(converted, lift_cl
 def test_a_plain_hand_clip_has_no_geometry_known(short_clip, tmp_path):
     """A hand clip with no scene truth, a folder, a video and a clip with no source file: grasp terms off, said so."""
     clip = load_hand_clip(short_clip)
-    _, report = retarget_stage(clip, ConvertConfig(mode="per-frame"), source=short_clip)
+    _, report = retarget_stage(clip, ConvertConfig(mode="per-frame", grasp=True), source=short_clip)
     assert report["grasp"]["enabled"] is False and report["grasp"]["why"] == GRASP_UNKNOWN
     (tmp_path / "clip.mp4").write_bytes(b"")
     for source in (short_clip, tmp_path, tmp_path / "clip.mp4", None):
-        assert grasp_truth(source, clip) == (None, GRASP_UNKNOWN)
+        assert grasp_truth(source, clip, grasp=True) == (None, GRASP_UNKNOWN)
     assert grasp_truth(short_clip, clip, grasp=False) == (None, GRASP_OFF)
 
 
 def test_retarget_decides_as_convert_does(converted, lift_clip, tmp_path, capsys):
     """``h2r retarget`` on the same clip: the same grasp decision, so the same trajectory."""
     out = tmp_path / "traj.npz"
-    assert main(["retarget", str(lift_clip), "-o", str(out)]) == 0
+    assert main(["retarget", str(lift_clip), "-o", str(out), "--grasp"]) == 0
     assert "grasp: on: 3 objects of the clip's scene" in capsys.readouterr().out
     assert np.array_equal(load_trajectory(out).q, converted["on"][1].q)

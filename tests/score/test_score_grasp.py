@@ -1,4 +1,4 @@
-"""``h2r score`` retargets as ``h2r convert`` does: the grasp terms on a simulated clip's objects, ``--no-grasp``
+"""``h2r score`` retargets as ``h2r convert`` does: the grasp terms on a simulated clip's objects with ``--grasp``
 passed through, and the results say which."""
 
 from __future__ import annotations
@@ -20,9 +20,9 @@ def _score(clip_dir, out, *flags):
 @pytest.mark.slow
 def test_score_records_whether_the_grasp_terms_were_used(clip_dir, tmp_path, capsys):
     objects = len(load_scene_truth(clip_dir / "clip_00000.npz").object_names)
-    on = _score(clip_dir, tmp_path / "on.json")
+    on = _score(clip_dir, tmp_path / "on.json", "--grasp")
     assert "grasp terms on 1 of 1 clips" in capsys.readouterr().out
-    off = _score(clip_dir, tmp_path / "off.json", "--no-grasp")
+    off = _score(clip_dir, tmp_path / "off.json")
     assert on["grasp"] is True and off["grasp"] is False
     assert on["clips"][0]["retarget"]["grasp"] == f"on: {objects} objects of the clip's scene"
     assert off["clips"][0]["retarget"]["grasp"] == GRASP_OFF

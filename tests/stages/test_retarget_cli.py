@@ -119,12 +119,11 @@ def test_mp4_preview_has_every_frame(tmp_path, keypoints):
 
 def test_example_clip_auto_scale_beats_the_fixed_one_on_allegro(tmp_path, capsys):
     """Issue 22: mean fingertip error <= 10 mm with the automatic scale (45 mm class at the fixed 1.6); the hand
-    alone (--no-grasp: the example is a simulated clip, whose objects would pull the fingers onto them)."""
+    alone (the grasp terms are off unless --grasp)."""
     errors = {}
     for scale in ("auto", "1.6"):
         out = tmp_path / f"traj_{scale}.npz"
-        assert main(["retarget", str(EXAMPLE), "--robot", "panda_allegro", "-o", str(out), "--hand-scale", scale,
-                     "--no-grasp"]) == 0
+        assert main(["retarget", str(EXAMPLE), "--robot", "panda_allegro", "-o", str(out), "--hand-scale", scale]) == 0
         report = json.loads(out.with_suffix(".report.json").read_text())
         errors[scale] = report["fingertip_err_mm"]["mean"]
         assert report["hand_scale"]["source"] == ("auto" if scale == "auto" else "given")
