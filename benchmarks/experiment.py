@@ -294,7 +294,8 @@ def run_experiment(work: Path, scale: Scale, seeds: list[int], runner: Runner,
                     runner, run, work, "test_clips_nominal", "test_clips_logged", seed,
                     work / "eval_test" / f"{v.name}_s{seed}.json", v.eval_options())) is not None:
                 test_results.setdefault(v.name, {})[seed] = evaluation
-    controls = {} if only else {prefix: controls_of(work, prefix) for prefix in ("", "test_")}
+    frames = next((r["frames"] for seeds in results.values() for r in seeds.values()), None)  # the models' own
+    controls = {} if only else {prefix: controls_of(work, prefix, frames) for prefix in ("", "test_")}
     return {"results": results, "test_results": test_results, "train_s": train_s, "reproduced": reproduced,
             "controls": controls, "data_provenance": data_provenance(work)}
 
@@ -306,13 +307,14 @@ def data_provenance(work: Path) -> dict:
     return {prefix: json.loads(f.read_text()).get("provenance") for prefix, f in indexes.items() if f.is_file()}
 
 
-def controls_of(work: Path, prefix: str) -> dict:
-    """The baselines and blurred-static controls on the held-out clips of ``work/{prefix}clips_nominal``,
-    computed once and kept in ``work/controls`` (they need no model and are deterministic)."""
-    out = work / "controls" / f"{prefix}blur_{'_'.join(f'{sigma:g}' for sigma in BLUR_PX)}.json"
+def controls_of(work: Path, prefix: str, frames: int | None) -> dict:
+    """The baselines and blurred-static controls on the held-out clips of ``work/{prefix}clips_nominal``, over
+    their first ``frames`` frames (the models' own; None: all), computed once and kept in ``work/controls`` (they
+    need no model and are deterministic)."""
+    out = work / "controls" / f"{prefix}blur_{'_'.join(f'{sigma:g}' for sigma in BLUR_PX)}_{frames or 'all'}f.json"
     if not out.is_file():
         save_json(out, evaluate(work / f"{prefix}clips_nominal", "heldout", mask_dir=work / f"{prefix}clips_logged",
-                                blur_px=BLUR_PX))
+                                blur_px=BLUR_PX, frames=frames))
     return json.loads(out.read_text())
 
 

@@ -76,11 +76,14 @@ def clip_metrics(pred: np.ndarray, target: np.ndarray, moving: np.ndarray,
 def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Module | None = None,
              steps: int | None = None, seed: int = 0, lpips: tuple[LpipsFn | None, str] = (None, "LPIPS off"),
              on_clip: OnClip | None = None, mask_dir: str | os.PathLike | None = None,
-             blur_px: tuple[float, ...] = (), noise_scale: float | None = None) -> dict[str, Any]:
+             blur_px: tuple[float, ...] = (), noise_scale: float | None = None,
+             frames: int | None = None) -> dict[str, Any]:
     """Per-clip and mean metrics of the model (when given) and the baselines on ``split``'s clips.
 
     ``noise_scale`` scales the model's initial noise (`worldmodel.sample.generate`; None: the model's own). ``blur_px`` adds a
-    ``blurred`` static context per standard deviation, named ``static blurred {s:g} px``.
+    ``blurred`` static context per standard deviation, named ``static blurred {s:g} px``. ``frames``: the leading
+    frames of each clip to score without a model (None: all), so that baselines match a model's scores; a model
+    scores its own number of frames.
 
     ``on_clip(name, videos, moving)`` receives the target (``"target"``) and every method's video of each clip,
     and its moving-object mask;
@@ -88,7 +91,6 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
     The result is JSON-ready (NaN written as ``None``).
     """
     paths = ClipDataset(clips_dir, split, LAYOUTS["mesh"]).paths  # the baselines need robot_rgb
-    frames = None
     if model is not None:
         data = ClipDataset(clips_dir, split, model.layout)
         frames = _check_size(model, data.shape)

@@ -79,6 +79,10 @@ def test_evaluate_adds_blurred_static_controls_without_changing_the_baselines(tm
     clip = push_clip(FRAMES, H, W, row=2, speed=3.0)  # clip_001's recipe
     scores = result["methods"]["static blurred 2 px"]["clips"]["clip_001"]
     assert scores["psnr"] == pytest.approx(psnr(blurred(clip["static_rgb"], 2.0), clip["video"]))
+    head = evaluate(tmp_path, "heldout", blur_px=(2.0,), frames=3)  # a model's window: the clips' first frames
+    scores = head["methods"]["static blurred 2 px"]["clips"]["clip_001"]
+    assert head["frames"] == 3 and scores["psnr"] == pytest.approx(psnr(blurred(clip["static_rgb"][:3], 2.0),
+                                                                        clip["video"][:3]))
 
 
 def test_frame_strip_rows_and_columns():

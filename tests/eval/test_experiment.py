@@ -52,7 +52,7 @@ def test_quick_experiment_writes_the_report(tmp_path):
     assert "## Reproducibility" in text and "`nominal_mesh_depth_s0`: weights bit-identical" in text
 
     controls = sorted((tmp_path / "work" / "controls").iterdir())
-    assert [p.name for p in controls] == ["blur_0.5_1_2.json", "test_blur_0.5_1_2.json"]
+    assert [p.name for p in controls] == ["blur_0.5_1_2_9f.json", "test_blur_0.5_1_2_9f.json"]
     stamps = [p.stat().st_mtime_ns for p in controls]
     again = subprocess.run([sys.executable, str(REPO / "benchmarks" / "experiment.py"), "--quick", "--work",
                             str(tmp_path / "work"), "--out", str(tmp_path / "again"), "--report-only", "--threads", "1"],
