@@ -29,7 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--hand", choices=("right", "left"),
                    help="of a two-hand clip, the hand a one-arm robot follows")
     add_grasp_option(p)
-    p.add_argument("--preview", help="also write a .png (a strip of frames) or .mp4 preview of the fit")
+    p.add_argument("--preview", help="also write a .png (a grid of frames zoomed on the hand) or .mp4 preview of the fit")
     p.set_defaults(func=run)
 
 
@@ -128,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     if args.preview:
         from h2r.retarget_preview import write_preview
 
-        write_preview(args.preview, clip, trajectory, load_robot(args.robot))
+        write_preview(args.preview, clip, trajectory, load_robot(args.robot), hand_scale=args.hand_scale)
     r = result.report
     scale = r["hand_scale"]
     human = "" if r["fingertip_err_hand_pct"] is None else f", {r['fingertip_err_hand_pct']['mean']:.1f}% of the hand"
