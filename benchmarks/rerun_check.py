@@ -39,8 +39,11 @@ def rerun_results(work: Path, seed: int) -> dict:
     for _, prefix, key, folder in SETS:
         out[key] = {v.name: {seed: json.loads(f.read_text())} for v in ex.VARIANTS
                     if (f := work / folder / f"{v.name}_s{seed}.json").is_file()}
+    frames = next((r["frames"] for key in ("results", "test_results") for seeds in out[key].values()
+                   for r in seeds.values()), None)  # the models' own, as the experiment scores its controls
+    for _, prefix, _, _ in SETS:
         if (work / f"{prefix}clips_nominal").is_dir():
-            out["controls"][prefix] = ex.controls_of(work, prefix)
+            out["controls"][prefix] = ex.controls_of(work, prefix, frames)
     return out
 
 
