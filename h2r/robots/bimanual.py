@@ -21,7 +21,7 @@ from pathlib import Path
 import yaml
 
 from h2r.errors import H2RError
-from h2r.robots.registry import BIMANUAL_ENTRIES, load_robot
+from h2r.robots.registry import BIMANUAL_ENTRIES, load_robot, read_robot_yaml
 from h2r.robots.spec import Robot
 
 SIDES = ("right", "left")
@@ -98,12 +98,7 @@ def _load(key: str) -> BimanualRobot:
 
 def _from_yaml(path: Path) -> BimanualRobot:
     where = str(path)
-    if not path.is_file():
-        raise H2RError(f"{where}: robot file not found")
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise H2RError(f"{where}: malformed YAML ({' '.join(str(exc).split())})") from None
+    doc = read_robot_yaml(path)
     if not isinstance(doc, dict) or not isinstance(doc.get("arms"), dict):
         raise H2RError(f"{where}: a bimanual robot file needs arms: {{right: ROBOT, left: ROBOT}}")
     unknown = sorted(set(doc) - set(YAML_KEYS))

@@ -171,15 +171,20 @@ def _keypoint_frames(doc: dict, key: str, table: dict[str, int], where: str) -> 
     return tuple((str(mapping[k]), table[k]) for k in table if k in mapping)
 
 
+def read_robot_yaml(path: Path) -> Any:
+    """The parsed contents of a robot file; one line when it is missing or not YAML."""
+    if not path.is_file():
+        raise H2RError(f"{path}: robot file not found")
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise H2RError(f"{path}: malformed YAML ({' '.join(str(exc).split())})") from None
+
+
 def entry_from_yaml(path: Path) -> RobotEntry:
     """Read and validate a user robot file (format in this module's docstring)."""
     where = str(path)
-    if not path.is_file():
-        raise H2RError(f"{where}: robot file not found")
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise H2RError(f"{where}: malformed YAML ({' '.join(str(exc).split())})") from None
+    doc = read_robot_yaml(path)
     if not isinstance(doc, dict):
         raise H2RError(f"{where}: expected a mapping with keys {', '.join(YAML_KEYS)}")
     if "arms" in doc:
