@@ -26,9 +26,10 @@ import numpy as np
 from h2r.errors import H2RError
 
 
-def load_npz(path: str | os.PathLike, skip: Iterable[str] = ()) -> dict[str, np.ndarray]:
+def load_npz(path: str | os.PathLike, skip: Iterable[str] = (),
+             only: Iterable[str] | None = None) -> dict[str, np.ndarray]:
     """Load every array of an ``.npz`` file into memory (those named in ``skip`` are left out; their names map to
-    None), refusing pickled objects."""
+    None; with ``only``, just those of its names the file has), refusing pickled objects."""
     path = Path(path)
     if not path.is_file():
         raise H2RError(f"{path}: no such file")
@@ -37,7 +38,8 @@ def load_npz(path: str | os.PathLike, skip: Iterable[str] = ()) -> dict[str, np.
             raise H2RError(f"{path}: not an .npz file (expected a zip archive of .npy arrays, as np.savez writes)")
     try:
         with np.load(path, allow_pickle=False) as data:
-            return {key: None if key in skip else data[key] for key in data.files}
+            keys = data.files if only is None else [key for key in data.files if key in set(only)]
+            return {key: None if key in skip else data[key] for key in keys}
     except ValueError as exc:
         if "pickle" in str(exc).lower() or "object" in str(exc).lower():
             raise H2RError(f"{path}: contains pickled objects, which h2r never loads; "

@@ -92,7 +92,7 @@ def save_simulated_clip(path: str | os.PathLike, clip: HandClip, truth: SceneTru
 def load_scene_truth(path: str | os.PathLike, clip: HandClip | None = None) -> SceneTruth:
     """The scene truth of a simulated human clip ``.npz``; a one-line `H2RError` when it has none or it does
     not match ``clip``."""
-    arrays = load_npz(path)
+    arrays = load_npz(path, only=SCENE_KEYS)  # not the clip's frames
     missing = [k for k in SCENE_KEYS if k not in arrays]
     if missing:
         raise H2RError(f"{path}: not a simulated human clip, it has no {', '.join(missing)}; only clips made by "
