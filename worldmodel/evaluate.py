@@ -77,8 +77,10 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
              steps: int | None = None, seed: int = 0, lpips: tuple[LpipsFn | None, str] = (None, "LPIPS off"),
              on_clip: OnClip | None = None, mask_dir: str | os.PathLike | None = None,
              blur_px: tuple[float, ...] = (), noise_scale: float | None = None,
-             frames: int | None = None) -> dict[str, Any]:
+             frames: int | None = None, subset: int | None = None) -> dict[str, Any]:
     """Per-clip and mean metrics of the model (when given) and the baselines on ``split``'s clips.
+
+    ``subset``: score only this many clips, spread evenly over the split (None: all).
 
     ``noise_scale`` scales the model's initial noise (`worldmodel.sample.generate`; None: the model's own). ``blur_px`` adds a
     ``blurred`` static context per standard deviation, named ``static blurred {s:g} px``. ``frames``: the leading
@@ -90,7 +92,7 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
     ``mask_dir`` holds clips of the same names whose ``robot_rgb`` gives the mask's robot pixels.
     The result is JSON-ready (NaN written as ``None``).
     """
-    paths = ClipDataset(clips_dir, split, LAYOUTS["mesh"]).paths  # the baselines need robot_rgb
+    paths = spread(ClipDataset(clips_dir, split, LAYOUTS["mesh"]).paths, subset)  # the baselines need robot_rgb
     if model is not None:
         data = ClipDataset(clips_dir, split, model.layout)
         frames = _check_size(model, data.shape)
@@ -122,6 +124,15 @@ def evaluate(clips_dir: str | os.PathLike, split: str = "heldout", model: nn.Mod
         "clips_with_motion": sum(v > 0 for v in motion.values()),
         "methods": {m: {"mean": _means(scores), "clips": scores} for m, scores in per_clip.items()},
     })
+
+
+def spread(paths: list[Path], count: int | None) -> list[Path]:
+    """``count`` of ``paths`` at evenly spaced positions, first and last included (all when None or more)."""
+    if count is None or count >= len(paths):
+        return list(paths)
+    if count < 1:
+        raise WorldModelError(f"a subset of {count} clips is empty; ask for at least 1")
+    return [paths[i] for i in np.linspace(0, len(paths) - 1, count).round().astype(int)]
 
 
 def _mask_robot(mask_dir: str | os.PathLike | None, name: Path, clip: dict[str, np.ndarray],

@@ -24,6 +24,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         "the sampler's deterministic path from the noise's mean)")
     p.add_argument("--mask-data", metavar="CLIPS_DIR", help="clips of the same episodes (e.g. --signal logged) whose "
                    "rendered robot is excluded from the moving-object mask (default: the evaluated clips' own)")
+    p.add_argument("--clips", type=positive_int, metavar="N",
+                   help="score only N clips, spread evenly over the split (default: all)")
     p.add_argument("--strip", metavar="PNG", help="also write a frame strip of the clip with the most moving-object "
                    "pixels, the first clip when none moves (rows: target, methods, moving-object mask)")
     p.add_argument("--blur", type=positive_float, nargs="+", default=(), metavar="PX",
@@ -41,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from h2r.provenance import provenance
     from worldmodel.checkpoint import load_checkpoint
     from worldmodel.data import ClipDataset
-    from worldmodel.evaluate import evaluate, frame_strip
+    from worldmodel.evaluate import evaluate, frame_strip, spread
     from worldmodel.layouts import LAYOUTS
     from worldmodel.metrics import load_lpips
 
@@ -49,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
         if output:
             check_writable(output)
     model = None if args.baselines_only else load_checkpoint(args.model)
-    n = len(ClipDataset(args.data, args.split, LAYOUTS["mesh"]))
+    n = len(spread(ClipDataset(args.data, args.split, LAYOUTS["mesh"]).paths, args.clips))
     shown: dict = {}  # the clip with the most moving-object pixels so far: name, count, strip
     with progress_bar(n, "eval", unit="clip") as bar:
         def on_clip(name: str, videos: dict, moving: np.ndarray) -> None:
@@ -60,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
             bar.update(1)
 
         results = evaluate(args.data, args.split, model, args.steps, args.seed, load_lpips(), on_clip,
-                           args.mask_data, tuple(args.blur), args.noise_scale)
+                           args.mask_data, tuple(args.blur), args.noise_scale, subset=args.clips)
     if shown:
         with atomic_file(args.strip, ".png") as tmp:
             cv2.imwrite(str(tmp), shown.pop("rows")[..., ::-1])

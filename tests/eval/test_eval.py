@@ -15,7 +15,7 @@ from worldmodel.checkpoint import build_model, save_checkpoint
 from worldmodel.config import TinyModelConfig, TrainConfig
 from worldmodel.data import load_clip, save_clip
 from worldmodel.errors import WorldModelError
-from worldmodel.evaluate import baselines, blurred, evaluate, frame_strip
+from worldmodel.evaluate import baselines, blurred, evaluate, frame_strip, spread
 from worldmodel.metrics import PSNR_CAP_DB, clip_moving_mask, psnr
 
 FRAMES, H, W = 6, 16, 32
@@ -55,6 +55,15 @@ def test_evaluate_baselines_only(tmp_path):
     assert comp["clips"]["clip_002"]["psnr_moving"] is None and result["clips_with_motion"] == 1
     assert comp["mean"]["psnr_moving"] == comp["clips"]["clip_001"]["psnr_moving"]
     assert comp["mean"]["psnr"] == pytest.approx(np.mean([c["psnr"] for c in comp["clips"].values()]))
+
+
+def test_subset_spreads_over_the_split_and_scores_only_those_clips(tmp_path):
+    assert spread(list(range(10)), 3) == [0, 4, 9] and spread(list(range(3)), 5) == [0, 1, 2]
+    write_clips(tmp_path, FRAMES, H, W, rows=[2, 2, 2, 2], speeds=[2.0, 3.0, 0.0, 1.0], heldout=3)
+    result = evaluate(tmp_path, "heldout", subset=2)
+    assert result["clips"] == 2 and set(result["methods"]["static"]["clips"]) == {"clip_001", "clip_003"}
+    with pytest.raises(WorldModelError, match="at least 1"):
+        spread(list(range(3)), 0)
 
 
 def test_blurred_matches_the_analytic_gaussian_and_keeps_flat_frames():
