@@ -9,12 +9,14 @@ from h2r.conventions import FPS, FRAMES
 from h2r.lazy import LazyTuple
 
 TASKS = LazyTuple("h2r.sim.humansim", "TASKS")  # h2r.sim.humansim imports MuJoCo
+ALL_TASKS = LazyTuple("h2r.sim.humansim", "ALL_TASKS")  # the one-hand tasks and the two-hand ones
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("humansim", help="generate simulated human hand clips with ground truth (MuJoCo)",
                               description="A kinematic human hand grasps and lifts, picks and places, pushes or "
-                                          "reaches for objects in randomised table-top scenes. Each clip is a hand "
+                                          "reaches for objects in randomised table-top scenes, or both hands lift "
+                                          "a wide box by its ends (bimanual_lift: a two-hand clip). Each clip is a hand "
                                           "clip .npz that also holds the hand-free scene as MJCF, the object poses "
                                           "and their segmentation.")
     p.add_argument("-o", "--output", required=True, help="output folder (clip_00000.npz ... and summary.json)")
@@ -23,8 +25,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--size", type=parse_size, default=(240, 416), metavar="HxW", help="image size (default 240x416)")
     p.add_argument("--frames", type=positive_int, default=FRAMES, help="frames per clip (default %(default)s)")
     p.add_argument("--fps", type=positive_float, default=FPS, help="frames per second (default %(default)g)")
-    p.add_argument("--tasks", nargs="+", choices=TASKS, metavar="TASK",
-                   help="tasks to draw from: %(choices)s (default all)")
+    p.add_argument("--tasks", nargs="+", choices=ALL_TASKS, metavar="TASK",
+                   help="tasks to draw from: %(choices)s (default: the one-hand tasks)")
     p.add_argument("--workers", type=positive_int, default=1, help="parallel processes (default 1)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output folder")
     p.set_defaults(func=run)

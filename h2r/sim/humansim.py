@@ -43,7 +43,11 @@ from h2r.sim.scene import (
 )
 
 TASKS = ("grasp_lift", "pick_place", "push", "reach")  # reach: no contact, no object moves
+TWO_HAND_TASKS = ("bimanual_lift",)  # both hands lift a wide box by its ends (a two-hand clip)
+ALL_TASKS = TASKS + TWO_HAND_TASKS
 HAND_PREFIX = "hand/"
+SECOND_HAND_PREFIX = "second_hand/"
+WIDE_BOX_HALF_M = ((0.12, 0.16), (0.05, 0.065), (0.05, 0.065))  # (long, short, height) half-extents drawn from
 UP = np.array([0.0, 0.0, 1.0])
 TOUCH_M = 0.001  # a finger stops closing this close to the object (or the table)
 PALM_GAP_M = 0.003  # palm surface to object at the grasp
@@ -64,7 +68,7 @@ class HumanSimConfig:
     width: int = 416
     n_frames: int = 81
     fps: float = 16.0
-    tasks: tuple[str, ...] = TASKS
+    tasks: tuple[str, ...] = TASKS  # any of ALL_TASKS
     scene: SceneConfig = field(default_factory=lambda: SceneConfig(shapes=SHAPES, camera_azimuth=(-1.2, 1.2)))
     left_hand: float = 0.5  # probability of a left hand
     hand_length_scale: tuple[float, float] = (0.85, 1.15)
@@ -83,9 +87,9 @@ def check_config(cfg: HumanSimConfig) -> None:
         raise H2RError(f"a clip needs at least 16 frames (--frames) for its task phases, got {cfg.n_frames}")
     if not (math.isfinite(cfg.fps) and cfg.fps > 0):
         raise H2RError(f"fps must be a positive number, got {cfg.fps}")
-    unknown = [t for t in cfg.tasks if t not in TASKS]
+    unknown = [t for t in cfg.tasks if t not in ALL_TASKS]
     if unknown or not cfg.tasks:
-        raise H2RError(f"unknown task {', '.join(unknown) or '(none given)'}; choose from {', '.join(TASKS)}")
+        raise H2RError(f"unknown task {', '.join(unknown) or '(none given)'}; choose from {', '.join(ALL_TASKS)}")
 
 
 @dataclass(frozen=True)
@@ -100,6 +104,16 @@ class ClipPlan:
     curl: np.ndarray  # (T, 5) finger closure (human_hand.finger_flex)
     T_world_object: np.ndarray  # (T, N, 4, 4)
     T_world_cam: np.ndarray  # (T, 4, 4)
+    second_hand: HandModel | None = None  # a two-hand task's left hand (``hand`` is then the right one)
+    second_T_world_hand: np.ndarray | None = None  # (T, 4, 4)
+    second_curl: np.ndarray | None = None  # (T, 5)
+
+    def hands(self) -> list[tuple[str, HandModel, np.ndarray, np.ndarray]]:
+        """``(prefix, hand, T_world_hand (T, 4, 4), curl (T, 5))`` of each hand in the clip, first hand first."""
+        hands = [(HAND_PREFIX, self.hand, self.T_world_hand, self.curl)]
+        if self.second_hand is not None:
+            hands.append((SECOND_HAND_PREFIX, self.second_hand, self.second_T_world_hand, self.second_curl))
+        return hands
 
 
 # ---------------------------------------------------------------------------------------------- geometry
@@ -373,6 +387,58 @@ def _task_keys(task: str, layout: SceneLayout, target: int, hand: HandModel, fit
     return keys, (3, 6), "attach"
 
 
+def _with_wide_box(layout: SceneLayout, target: int, actor: np.ndarray,
+                   rng: np.random.Generator) -> tuple[SceneLayout, int]:
+    """``layout`` with object ``target`` made a wide box on the same spot, its long axis across the actor's view
+    (turned a little), and the objects it would overlap removed; the box's new index."""
+    obj = layout.objects[target]
+    half = tuple(float(rng.uniform(*r)) for r in WIDE_BOX_HALF_M)
+    yaw = math.atan2(actor[1], actor[0]) + math.pi / 2 + rng.uniform(-0.25, 0.25)
+    box = replace(obj, shape="box", half_size_m=half, pos_m=(obj.pos_m[0], obj.pos_m[1], half[2]), yaw=yaw,
+                  texture="none")
+    reach = math.hypot(half[0], half[1]) + 0.12  # the hands work beside the box's ends
+    objects = [o for o in layout.objects if o is obj or np.linalg.norm(np.subtract(o.pos_m[:2], obj.pos_m[:2]))
+               > reach + o.footprint_radius_m]
+    index = objects.index(obj)
+    objects[index] = box
+    return replace(layout, objects=tuple(objects)), index
+
+
+def _two_hand_lift_keys(obj: SceneObject, hands: tuple[HandModel, HandModel], fitters: tuple[_Fitter, _Fitter],
+                        actor: np.ndarray, rng: np.random.Generator) -> tuple[list[_Key], list[_Key]]:
+    """Key poses of both hands (right, left) lifting the wide box ``obj`` by its ends: each palm flat on an end
+    face, thumb up, fingers away from the actor and curled round the box's far edge; after the grasp both hands
+    move as one rigid body (the same lift and turn about the box's centre)."""
+    R_obj = Rotation.from_euler("z", obj.yaw).as_matrix()
+    centre = np.asarray(obj.pos_m)
+    right = np.cross(-actor, UP)  # the actor's right
+    along = R_obj[:, 0] if R_obj[:, 0] @ right > 0 else -R_obj[:, 0]  # the box's long axis, to the actor's right
+    fingers = np.cross(UP, along)  # the box's short axis, away from the actor
+    height = float(np.clip(0.065, obj.half_size_m[2], 2 * obj.half_size_m[2] - 0.015))
+    tilt = rng.uniform(0.0, 0.15)  # fingers a little down
+    grasps = []
+    for hand, fitter, side in zip(hands, fitters, (1.0, -1.0)):
+        palm_normal = -side * along  # toward the box
+        R = _frame(palm_normal, fingers * math.cos(tilt) - UP * math.sin(tilt))
+        anchor = hand.point((0.0, 0.0, 0.085))  # the knuckles' middle, just short of the far edge
+        point = centre + side * along * obj.half_size_m[0] + fingers * (obj.half_size_m[1] - 0.012)
+        point[2] = height
+        T = fitter.slide_to_touch(_pose(R, point - R @ anchor), palm_normal, np.full(5, -0.1),
+                                  fitter.rig.palm_geoms, PALM_GAP_M)
+        grasps.append((T, fitter.close_fingers(T)))
+    relaxed, curl0 = np.full(5, 0.25), np.full(5, -0.15)
+    lift = rng.uniform(0.08, 0.15) * UP
+    turn, shift = rng.uniform(-0.25, 0.25), rng.uniform(-0.02, 0.02, 3)
+    keys = []
+    for (T, curl), side in zip(grasps, (1.0, -1.0)):
+        pre = _translated(T, 0.07 * side * along + 0.03 * UP)
+        lifted = _translated(T, lift)
+        keys.append([_Key(0.0, _rest(rng, pre, actor), relaxed), _Key(0.36, pre, curl0), _Key(0.48, T, curl0),
+                     _Key(0.58, T, curl), _Key(0.85, lifted, curl),
+                     _Key(1.0, _about_vertical(lifted, centre + lift, turn, shift), curl)])
+    return keys[0], keys[1]
+
+
 def _key_frames(keys: list[_Key], n_frames: int, rng: np.random.Generator) -> np.ndarray:
     """Integer frame of each key (first 0, last n_frames - 1, inner ones jittered), strictly increasing."""
     at = np.array([k.at for k in keys])
@@ -421,11 +487,15 @@ def _object_track(layout: SceneLayout, target: int, T_world_hand: np.ndarray, sp
 # ---------------------------------------------------------------------------------------------- clips
 
 
-def _world(layout: SceneLayout, hand: HandModel, height: int, width: int) -> mujoco.MjModel:
-    """The scene with the hand attached (its names prefixed ``hand/``)."""
+def _world(layout: SceneLayout, hands: list[HandModel], height: int, width: int) -> tuple[mujoco.MjModel,
+                                                                                          list[HandRig]]:
+    """The scene with the hands attached (their names prefixed ``hand/``, ``second_hand/``) and their rigs."""
     spec = build_world(layout, None, height, width)
-    spec.attach(mujoco.MjSpec.from_string(hand_xml(hand)), prefix=HAND_PREFIX, frame=spec.worldbody.add_frame())
-    return spec.compile()
+    prefixes = (HAND_PREFIX, SECOND_HAND_PREFIX)[:len(hands)]
+    for hand, prefix in zip(hands, prefixes):
+        spec.attach(mujoco.MjSpec.from_string(hand_xml(hand)), prefix=prefix, frame=spec.worldbody.add_frame())
+    model = spec.compile()
+    return model, [HandRig(model, prefix) for prefix in prefixes]
 
 
 def _project(K: np.ndarray, T_world_cam: np.ndarray, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -458,37 +528,63 @@ def plan_clip(seed: int, index: int, cfg: HumanSimConfig) -> ClipPlan:
             continue
         target = candidates[int(rng.integers(len(candidates)))]
         actor = _horizontal(camera.azimuth_start + math.pi + rng.uniform(*cfg.actor_azimuth))
-        model = _world(layout, hand, cfg.height, cfg.width)
-        rig = HandRig(model, HAND_PREFIX)
-        planned = _task_keys(task, layout, target, hand, _Fitter(model, rig, layout.objects[target].name), actor, rng)
-        if planned is None:
-            continue
-        keys, span, how = planned
-        frames = _key_frames(keys, cfg.n_frames, rng)
-        T_world_hand, curl = _interpolate(keys, frames, cfg.n_frames)
-        T_world_object = _object_track(layout, target, T_world_hand, None if span is None else (
-            int(frames[span[0]]), int(frames[span[1]])), how)
-        T_world_cam = camera.poses(cfg.n_frames)
-        plan = ClipPlan(layout, hand, task, target, T_world_hand, curl, T_world_object, T_world_cam)
-        if _visible_enough(plan, model, rig, cfg) and _clear_of_the_scene(plan, model, rig):
+        if task in TWO_HAND_TASKS:
+            plan, model, rigs = _plan_two_hands(task, layout, target, hand, actor, cfg, rng)
+        else:
+            model, rigs = _world(layout, [hand], cfg.height, cfg.width)
+            planned = _task_keys(task, layout, target, hand, _Fitter(model, rigs[0], layout.objects[target].name),
+                                 actor, rng)
+            if planned is None:
+                continue
+            keys, span, how = planned
+            frames = _key_frames(keys, cfg.n_frames, rng)
+            T_world_hand, curl = _interpolate(keys, frames, cfg.n_frames)
+            T_world_object = _object_track(layout, target, T_world_hand, None if span is None else (
+                int(frames[span[0]]), int(frames[span[1]])), how)
+            plan = ClipPlan(layout, hand, task, target, T_world_hand, curl, T_world_object,
+                            camera.poses(cfg.n_frames))
+        if _visible_enough(plan, model, rigs, cfg) and _clear_of_the_scene(plan, model, rigs):
             return plan
     raise H2RError(f"no clip with the hand in view after {MAX_ATTEMPTS} draws (seed {seed}, index {index}); "
                    "widen the camera ranges of the scene configuration")
 
 
-def _visible_enough(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig, cfg: HumanSimConfig) -> bool:
+def _plan_two_hands(task: str, layout: SceneLayout, target: int, hand: HandModel, actor: np.ndarray,
+                    cfg: HumanSimConfig, rng: np.random.Generator) -> tuple[ClipPlan, mujoco.MjModel, list[HandRig]]:
+    """A two-hand task's plan (one person's right and left hands, ``hand``'s size and colours), its world and
+    rigs. The left hand is the right one's rigid companion from the grasp on, so the box they hold stays whole."""
+    layout, target = _with_wide_box(layout, target, actor, rng)
+    hands = [replace(hand, side="right"), replace(hand, side="left")]
+    model, rigs = _world(layout, hands, cfg.height, cfg.width)
+    obj = layout.objects[target]
+    fitters = (_Fitter(model, rigs[0], obj.name), _Fitter(model, rigs[1], obj.name))
+    keys_right, keys_left = _two_hand_lift_keys(obj, (hands[0], hands[1]), fitters, actor, rng)
+    frames = _key_frames(keys_right, cfg.n_frames, rng)
+    T_right, curl_right = _interpolate(keys_right, frames, cfg.n_frames)
+    T_left, curl_left = _interpolate(keys_left, frames, cfg.n_frames)
+    grasp = int(frames[3])
+    T_left[grasp:] = T_right[grasp:] @ (np.linalg.inv(T_right[grasp]) @ T_left[grasp])
+    T_world_object = _object_track(layout, target, T_right, (grasp, cfg.n_frames - 1), "attach")
+    plan = ClipPlan(layout, hands[0], task, target, T_right, curl_right, T_world_object,
+                    layout.cameras[0].poses(cfg.n_frames), hands[1], T_left, curl_left)
+    return plan, model, rigs
+
+
+def _visible_enough(plan: ClipPlan, model: mujoco.MjModel, rigs: list[HandRig], cfg: HumanSimConfig) -> bool:
+    """Whether every hand is in view in most frames and the target object's centre in all."""
     K = intrinsics(plan.layout.cameras[0].fovy, cfg.height, cfg.width)
-    keypoints = _keypoints_world(plan, model, rig)
-    uv, z = _project(K, plan.T_world_cam, keypoints)
-    hand_seen = (_in_view(uv, z, cfg.height, cfg.width).sum(axis=1) >= 15).mean()
+    for keypoints in _keypoints_world(plan, model, rigs):
+        uv, z = _project(K, plan.T_world_cam, keypoints)
+        if (_in_view(uv, z, cfg.height, cfg.width).sum(axis=1) >= 15).mean() < cfg.min_hand_visible:
+            return False
     centres = plan.T_world_object[:, plan.target, None, :3, 3]  # (T, 1, 3)
     uv_obj, z_obj = _project(K, plan.T_world_cam, centres)
-    return bool(hand_seen >= cfg.min_hand_visible and _in_view(uv_obj, z_obj, cfg.height, cfg.width, 4.0).all())
+    return bool(_in_view(uv_obj, z_obj, cfg.height, cfg.width, 4.0).all())
 
 
-def _clear_of_the_scene(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig) -> bool:
-    """Whether, in every other frame, the hand sinks at most PENETRATION_M into the table and the objects it does
-    not hold, and never touches the target of a reach."""
+def _clear_of_the_scene(plan: ClipPlan, model: mujoco.MjModel, rigs: list[HandRig]) -> bool:
+    """Whether, in every other frame, the hands sink at most PENETRATION_M into the table and the objects they do
+    not hold, and never touch the target of a reach."""
     data = mujoco.MjData(model)
     table = model.geom(SCENE_PREFIX + "table").id
     limits = {table: -PENETRATION_M}  # geom -> the least distance allowed
@@ -496,36 +592,44 @@ def _clear_of_the_scene(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig) -> 
         if k != plan.target or plan.task == "reach":
             limits[model.geom(SCENE_PREFIX + obj.name).id] = 0.0 if k == plan.target else -PENETRATION_M
     object_adr = [int(model.joint(SCENE_PREFIX + o.name).qposadr[0]) for o in plan.layout.objects]
+    geoms = np.concatenate([rig.geom_ids for rig in rigs])
     for t in range(0, len(plan.T_world_hand), 2):
-        _set_state(model, data, rig, plan, t, object_adr, forward=False)
+        _set_state(model, data, rigs, plan, t, object_adr, forward=False)
         if any(mujoco.mj_geomDistance(model, data, int(g), other, 0.05, None) < least
-               for other, least in limits.items() for g in rig.geom_ids):
+               for other, least in limits.items() for g in geoms):
             return False
     return True
 
 
-def _set_state(model: mujoco.MjModel, data: mujoco.MjData, rig: HandRig, plan: ClipPlan, t: int,
+def _set_state(model: mujoco.MjModel, data: mujoco.MjData, rigs: list[HandRig], plan: ClipPlan, t: int,
                object_adr: list[int], forward: bool = True) -> None:
-    """Objects and hand at frame ``t``; then ``mj_forward`` (for rendering) or only the kinematics."""
+    """Objects and hands at frame ``t``; then ``mj_forward`` (for rendering) or only the kinematics."""
     data.qpos[:] = model.qpos0
     set_object_poses(data, object_adr, plan.T_world_object[t])
-    rig.set_pose(data, plan.T_world_hand[t], finger_flex(plan.curl[t]))
+    for rig, (_, _, T_world_hand, curl) in zip(rigs, plan.hands()):
+        rig.set_pose(data, T_world_hand[t], finger_flex(curl[t]))
     (mujoco.mj_forward if forward else mujoco.mj_kinematics)(model, data)
 
 
-def _keypoints_world(plan: ClipPlan, model: mujoco.MjModel, rig: HandRig) -> np.ndarray:
+def _keypoints_world(plan: ClipPlan, model: mujoco.MjModel, rigs: list[HandRig]) -> list[np.ndarray]:
+    """Each hand's keypoints (T, 21, 3) in the world frame."""
     data = mujoco.MjData(model)
     out = []
-    for T, curl in zip(plan.T_world_hand, plan.curl):
-        rig.set_pose(data, T, finger_flex(curl))
-        mujoco.mj_kinematics(model, data)
-        out.append(rig.keypoints_world(data))
-    return np.array(out)  # (T, 21, 3)
+    for rig, (_, _, T_world_hand, curl) in zip(rigs, plan.hands()):
+        points = []
+        for T, c in zip(T_world_hand, curl):
+            rig.set_pose(data, T, finger_flex(c))
+            mujoco.mj_kinematics(model, data)
+            points.append(rig.keypoints_world(data))
+        out.append(np.array(points))
+    return out
 
 
 def clip_text(plan: ClipPlan) -> str:
     """A one-line description of the clip."""
     thing = plan.layout.objects[plan.target].phrase.split(" ", 1)[1]
+    if plan.task == "bimanual_lift":
+        return f"both hands lift the wide {thing} by its ends on a {plan.layout.table} table"
     what = {"grasp_lift": f"grasps the {thing} and lifts it", "pick_place": f"picks up the {thing} and places it "
             "elsewhere", "push": f"pushes the {thing} across the table", "reach": f"reaches toward the {thing}"}
     return f"a {plan.hand.side} hand {what[plan.task]} on a {plan.layout.table} table"
@@ -535,29 +639,33 @@ def clip_text(plan: ClipPlan) -> str:
 def render_clip(plan: ClipPlan, cfg: HumanSimConfig) -> tuple[HandClip, SceneTruth]:
     """Render a planned clip: RGB, depth, hand mask, keypoints and the object segmentation."""
     layout, H, W = plan.layout, cfg.height, cfg.width
-    model = _world(layout, plan.hand, H, W)
-    rig = HandRig(model, HAND_PREFIX)
+    model, rigs = _world(layout, [hand for _, hand, _, _ in plan.hands()], H, W)
+    hand_geoms = np.concatenate([rig.geom_ids for rig in rigs])
     data = mujoco.MjData(model)
     object_adr = [int(model.joint(SCENE_PREFIX + o.name).qposadr[0]) for o in layout.objects]
     label_of_geom = np.zeros(model.ngeom + 1, dtype=np.uint8)  # geom id -> k + 1 for object k; index -1: none
     for k, obj in enumerate(layout.objects):
         label_of_geom[model.geom(SCENE_PREFIX + obj.name).id] = k + 1
     cams = SceneCameras(model, [SCENE_PREFIX + layout.cameras[0].name], H, W)
-    rgb, depth, mask, seg, keypoints = [], [], [], [], []
+    rgb, depth, mask, seg = [], [], [], []
+    keypoints: list[list[np.ndarray]] = [[] for _ in rigs]  # per hand, per frame (21, 3) in the camera
     try:
         for t, T_world_cam in enumerate(plan.T_world_cam):
-            _set_state(model, data, rig, plan, t, object_adr)
+            _set_state(model, data, rigs, plan, t, object_adr)
             rgb.append(cams.rgb(data, 0, T_world_cam))
             depth.append(cams.depth_m(data, 0, T_world_cam))
             labels = cams.geom_labels(data, 0, T_world_cam)
-            mask.append(np.isin(labels, rig.geom_ids))
+            mask.append(np.isin(labels, hand_geoms))
             seg.append(label_of_geom[labels])
-            keypoints.append((rig.keypoints_world(data) - T_world_cam[:3, 3]) @ T_world_cam[:3, :3])
+            for rig, points in zip(rigs, keypoints):
+                points.append((rig.keypoints_world(data) - T_world_cam[:3, 3]) @ T_world_cam[:3, :3])
     finally:
         cams.close()
-    clip = HandClip(keypoints=np.array(keypoints), fps=cfg.fps, K=intrinsics(layout.cameras[0].fovy, H, W),
+    second = {} if len(rigs) == 1 else {"second_keypoints": np.array(keypoints[1]),
+                                        "second_side": plan.second_hand.side}
+    clip = HandClip(keypoints=np.array(keypoints[0]), fps=cfg.fps, K=intrinsics(layout.cameras[0].fovy, H, W),
                     image_size=(H, W), rgb=np.array(rgb), depth=np.array(depth), hand_mask=np.array(mask),
-                    side=plan.hand.side, T_world_cam=plan.T_world_cam, text=clip_text(plan))
+                    side=plan.hand.side, T_world_cam=plan.T_world_cam, text=clip_text(plan), **second)
     truth = SceneTruth(scene_xml=build_world(layout, None, H, W).to_xml(),
                        object_names=tuple(o.name for o in layout.objects), T_world_object=plan.T_world_object,
                        object_seg=np.array(seg), task=plan.task)
@@ -581,7 +689,7 @@ def clip_summary(plan: ClipPlan, truth: SceneTruth) -> dict[str, Any]:
     moved = truth.moved
     moving_pixels = np.isin(truth.object_seg, np.flatnonzero(moved) + 1)  # (T, H, W)
     camera = plan.layout.cameras[0]
-    return {"task": plan.task, "side": plan.hand.side, "hand_length_scale": round(plan.hand.length_scale, 4),
+    return {"task": plan.task, "side": "both" if plan.second_hand else plan.hand.side, "hand_length_scale": round(plan.hand.length_scale, 4),
             "objects": len(plan.layout.objects), "target": plan.layout.objects[plan.target].name,
             "moved": [n for n, m in zip(truth.object_names, moved) if m], "table": plan.layout.table,
             "camera": camera.name, "camera_distance_m": round(camera.distance_m, 4),
@@ -633,8 +741,10 @@ def generate_clips(out_dir: str | os.PathLike, n_clips: int, seed: int = 0, cfg:
 
 
 def _totals(clips: list[dict[str, Any]]) -> dict[str, Any]:
-    return {"clips": len(clips), "tasks": {t: sum(c["task"] == t for c in clips) for t in TASKS},
-            "sides": {s: sum(c["side"] == s for c in clips) for s in ("right", "left")},
+    two_hands = [t for t in TWO_HAND_TASKS if any(c["task"] == t for c in clips)]  # listed when drawn
+    return {"clips": len(clips), "tasks": {t: sum(c["task"] == t for c in clips) for t in TASKS + tuple(two_hands)},
+            "sides": {s: sum(c["side"] == s for c in clips) for s in ("right", "left") + (("both",) if two_hands
+                                                                                          else ())},
             "moving_object_pixel_share": float(np.mean([c["moving_object_pixel_share"] for c in clips])),
             "moving_object_px_per_frame": float(np.mean([c["moving_object_px_per_frame"] for c in clips])),
             "camera_distance_m": float(np.mean([c["camera_distance_m"] for c in clips]))}
