@@ -24,6 +24,7 @@ from h2r.io import atomic_file
 from h2r.robots import Robot
 from h2r.stages.retargeting import default_config, keypoints_in_first_camera, retargeter_for
 from h2r.stages.robot_rendering import camera_poses_of_base
+from retarget.retargeter import RetargetResult
 from retarget.targets import hand_targets
 
 BONES = [(0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (0, 9), (9, 10), (10, 11), (11, 12),
@@ -54,14 +55,16 @@ class FrameFit:
     tip_err_mm: float  # mean over the fingertips
 
 
-def fit_frames(clip: HandClip, trajectory: Trajectory, robot: Robot, hand_scale: float | None = None
-               ) -> tuple[list[FrameFit], float]:
+def fit_frames(clip: HandClip, trajectory: Trajectory, robot: Robot, hand_scale: float | None = None,
+               result: RetargetResult | None = None) -> tuple[list[FrameFit], float]:
     """Every frame's `FrameFit`, and the hand scale. ``hand_scale``: the one the fit was given (``--hand-scale``);
-    None: fitted to the clip, as the retargeter fits it."""
+    None: fitted to the clip, as the retargeter fits it. ``result``: the fit's own, when at hand: its hand scale
+    and how it mirrored the hand (only the fingers, with the grasp terms on) are taken from it, not found again."""
     config = None if hand_scale is None else default_config(robot, hand_scale=hand_scale)
     retargeter = retargeter_for(trajectory.robot, config)  # the fit's own, cached
-    hand = retargeter.observe(keypoints_in_first_camera(clip), clip.fps, clip.side)
-    scale = hand.scale.value
+    fingers_only = result is not None and result.report["grasp"]["enabled"]
+    hand = retargeter.observe(keypoints_in_first_camera(clip), clip.fps, clip.side, fingers_only)
+    scale = hand.scale.value if result is None else result.report["hand_scale"]["value"]
     targets = hand_targets(hand.keypoints, hand.T_cam_palm, hand.valid, trajectory.T_cam_base, retargeter.spec,
                            retargeter.config, scale, hand.mirror_fingers)
     F = len(robot.fingertip_frames)
@@ -215,15 +218,15 @@ def _image(clip: HandClip, t: int) -> np.ndarray:
 
 
 def write_preview(path: str | os.PathLike, clip: HandClip, trajectory: Trajectory, robot: Robot,
-                  hand_scale: float | None = None) -> None:
+                  hand_scale: float | None = None, result: RetargetResult | None = None) -> None:
     """Write a ``.png`` (a grid of frames zoomed on the hand, with a legend) or ``.mp4`` (every frame) preview of
-    the fit; ``hand_scale`` as in `fit_frames`."""
+    the fit; ``hand_scale`` and ``result`` as in `fit_frames`."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".png", ".mp4"):
         raise H2RError(f"{path}: preview must be a .png or .mp4 file")
     T = len(trajectory.q)
-    fits, scale = fit_frames(clip, trajectory, robot, hand_scale)
+    fits, scale = fit_frames(clip, trajectory, robot, hand_scale, result)
     if suffix == ".mp4":
         write_mp4(path, (_full_frame(clip, t, fit) for t, fit in enumerate(fits)), clip.fps)
         return

@@ -121,14 +121,15 @@ def run(args: argparse.Namespace) -> int:
             check_writable(output)
     clip = hand_for_robot(load_hand_clip(args.clip), args.robot, args.hand, args.clip)
     truth, why_off = grasp_truth(args.clip, clip, args.grasp)
-    config = None if args.hand_scale is None else default_config(load_robot(args.robot), hand_scale=args.hand_scale)
+    robot = load_robot(args.robot)
+    config = None if args.hand_scale is None else default_config(robot, hand_scale=args.hand_scale)
     trajectory, result = retarget_clip(clip, args.robot, mode=args.mode, T_cam_base=T_cam_base, config=config,
-                                       truth=truth, why_off=why_off)
+                                       truth=truth, robot=robot, why_off=why_off)
     save_trajectory(args.output, trajectory, result.report, args.report)
     if args.preview:
         from h2r.retarget_preview import write_preview
 
-        write_preview(args.preview, clip, trajectory, load_robot(args.robot), hand_scale=args.hand_scale)
+        write_preview(args.preview, clip, trajectory, robot, hand_scale=args.hand_scale, result=result)
     r = result.report
     scale = r["hand_scale"]
     human = "" if r["fingertip_err_hand_pct"] is None else f", {r['fingertip_err_hand_pct']['mean']:.1f}% of the hand"
