@@ -9,6 +9,11 @@ Each stage is a function of its own (the paper's operators, `h2r.stages`), usabl
 >>> bundle = render_stage(trajectory, clip)
 >>> video, info = generate_stage(bundle, trajectory, clip, default_model_path())
 
+A two-arm robot (``bimanual_panda_inspire``, `h2r.robots.bimanual`) takes a two-hand clip: both arms are retargeted
+in one problem (`h2r.stages.retargeting.retarget_bimanual_clip`), rendered in one pass, and ``trajectory.npz`` is a
+two-arm trajectory (`h2r.formats.bimanual_trajectory`). A clip with another number of hands than the robot has
+arms is refused before any work, naming what to use instead (`hands_for_robot`).
+
 ``convert`` runs them all and writes ``OUT_DIR`` (its files: `h2r.output_folder`) atomically (a temporary sibling directory renamed
 into place), so a failure in a late stage leaves no partial output behind.
 """
@@ -28,16 +33,18 @@ import numpy as np
 from h2r import __version__
 from h2r.conventions import DEFAULT_ROBOT
 from h2r.errors import H2RError
+from h2r.formats.bimanual_trajectory import BimanualTrajectory, save_bimanual_trajectory
 from h2r.formats.hand_clip import HandClip, require_scene_images
 from h2r.formats.streams import StreamsWriter, load_streams
-from h2r.formats.trajectory import Trajectory, save_trajectory
+from h2r.formats.trajectory import save_trajectory
 from h2r.formats.video import Mp4Writer, even_size, write_mp4
 from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
 from h2r.output_folder import COMPOSITE, OVERLAY, PREVIEW, REPORT, ROBOT_VIDEO, STREAMS, TRAJECTORY
-from h2r.robots import Robot, load_robot
+from h2r.robots import load_robot
+from h2r.robots.bimanual import SIDES, BimanualRobot, bimanual_names, is_bimanual, load_bimanual
 from h2r.sampler import Sampler
-from h2r.stages.conditions import BundleRenderer, composite_video
+from h2r.stages.conditions import AnyRobot, AnyTrajectory, BundleRenderer, composite_video
 from h2r.stages.generation import generate_stage
 from h2r.stages.nominalization import nominalize_stage
 
@@ -57,8 +64,11 @@ class ConvertConfig:
     """Registered robot name or a robot YAML file."""
     mode: str = "trajectory"
     """Retargeting solver: ``trajectory`` (whole clip) or ``per-frame``."""
-    T_cam_base: tuple[tuple[float, ...], ...] | None = None
-    """Robot base pose in the camera frame (4x4); None places the robot automatically."""
+    T_cam_base: tuple | None = None
+    """Robot base pose in the camera frame (4x4), for a two-arm robot one per arm (2x4x4: right, left); None places
+    the robot automatically."""
+    hand: str | None = None
+    """Of a two-hand clip, the hand a one-arm robot follows (``right`` or ``left``)."""
     hand_scale: float | None = None
     """Robot hand size / human hand size; None fits it to the clip's hand (see ``retarget.hand_scale``)."""
     grasp: bool = False
@@ -102,16 +112,60 @@ def load_input(path: str | os.PathLike, **loader_options: Any) -> tuple[str, Han
     return fmt, clip
 
 
-def retarget_stage(clip: HandClip, cfg: ConvertConfig, robot: Robot | None = None,
-                   source: str | os.PathLike | None = None) -> tuple[Trajectory, dict[str, Any]]:
+def load_any_robot(name: str) -> AnyRobot:
+    """A one-arm or a two-arm robot by registry name or YAML file."""
+    return (load_bimanual if is_bimanual(name) else load_robot)(name)
+
+
+def hands_for_robot(clip: HandClip, robot: AnyRobot, hand: str | None = None, source: str | os.PathLike = "") -> HandClip:
+    """The clip as ``robot`` follows it: both hands for two arms, one hand (``hand`` picks one of two) for one arm;
+    a one-line error naming what to use instead when the clip's hands and the robot's arms differ in number."""
+    where = f"{source}: " if source else ""
+    if isinstance(robot, BimanualRobot):
+        if not clip.is_bimanual:
+            raise H2RError(f"{where}a one-hand clip ({clip.side}), but {robot.name} has two arms; use --robot "
+                           f"{robot.arms[clip.side].name} for one hand, or a two-hand clip")
+        if hand is not None:
+            raise H2RError(f"{where}--hand picks the hand of a one-arm robot; {robot.name} follows both hands (drop "
+                           f"--hand, or use --robot {robot.arms[hand].name} --hand {hand})")
+        return clip
+    if hand is not None:
+        return clip.one_hand(hand)
+    if clip.is_bimanual:
+        raise H2RError(f"{where}a two-hand clip, but {robot.name} has one arm; pass --hand right or --hand left to "
+                       f"follow one hand, or use a two-arm robot ({', '.join(bimanual_names())})")
+    return clip
+
+
+def _bimanual_retarget(clip: HandClip, cfg: ConvertConfig, robot: BimanualRobot) -> tuple[BimanualTrajectory,
+                                                                                       dict[str, Any]]:
+    from h2r.stages.retargeting import retarget_bimanual_clip
+
+    T_cam_base = None
+    if cfg.T_cam_base is not None:
+        poses = np.asarray(cfg.T_cam_base, dtype=np.float64)
+        if poses.shape != (2, 4, 4):
+            raise H2RError(f"{robot.name} has two arms: give one base pose per arm (right, then left), got one")
+        T_cam_base = dict(zip(SIDES, poses))
+    return retarget_bimanual_clip(clip, robot, cfg.mode, T_cam_base, cfg.hand_scale)
+
+
+def retarget_stage(clip: HandClip, cfg: ConvertConfig, robot: AnyRobot | None = None,
+                   source: str | os.PathLike | None = None) -> tuple[AnyTrajectory, dict[str, Any]]:
     """Hand keypoints → the robot's joint trajectory and the retargeting report, with ``cfg``'s options
     (`h2r.stages.retargeting`); ``robot`` is ``cfg.robot`` when the caller has it (default: looked up). ``source``
     is the file the clip was loaded from: its object geometry, when it has some, turns the grasp terms on
-    (``cfg.grasp``; `h2r.stages.retargeting.grasp_truth` decides, as for ``h2r retarget``)."""
+    (``cfg.grasp``; `h2r.stages.retargeting.grasp_truth` decides, as for ``h2r retarget``). A two-arm robot
+    follows both hands of a two-hand clip (no grasp terms), a one-arm one the hand `hands_for_robot` picks."""
     from h2r.stages.retargeting import default_config, grasp_truth, retarget_clip
 
-    robot = robot or load_robot(cfg.robot)
+    robot = robot or load_any_robot(cfg.robot)
+    clip = hands_for_robot(clip, robot, cfg.hand, source or "")
+    if isinstance(robot, BimanualRobot):
+        return _bimanual_retarget(clip, cfg, robot)
     T_cam_base = None if cfg.T_cam_base is None else np.asarray(cfg.T_cam_base, dtype=np.float64)
+    if T_cam_base is not None and T_cam_base.shape != (4, 4):
+        raise H2RError(f"{robot.name} has one arm: give one base pose, got {len(T_cam_base)}")
     config = None if cfg.hand_scale is None else default_config(robot, hand_scale=cfg.hand_scale)
     truth, why_off = grasp_truth(source, clip, cfg.grasp)
     trajectory, result = retarget_clip(clip, cfg.robot, mode=cfg.mode, T_cam_base=T_cam_base, config=config,
@@ -156,8 +210,9 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
                             "stopped after the streams (robot_video.mp4 not written)")
     with atomic_dir(out_dir, overwrite=overwrite) as tmp:
         progress("load", None)
-        robot = load_robot(cfg.robot)  # the one lookup: every stage is handed the object
+        robot = load_any_robot(cfg.robot)  # the one lookup: every stage is handed the object
         fmt, clip = timed("load", load_input, input_path, frames_on_disk=True, **loader_options)
+        hands_for_robot(clip, robot, cfg.hand, input_path)  # refused before any work
         require_scene_images(clip)
         progress("retarget", None)
         trajectory, retarget_report = timed("retarget", retarget_stage, clip, cfg, robot, input_path)
@@ -165,8 +220,9 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
         nominal_report = None
         if cfg.nominalize:
             progress("nominalize", None)
-            trajectory, nominal_report = timed("nominalize", nominalize_stage, trajectory, robot)
-        save_trajectory(tmp / TRAJECTORY, trajectory)
+            trajectory, nominal_report = timed("nominalize", _nominalize, trajectory, robot)
+        (save_bimanual_trajectory if isinstance(trajectory, BimanualTrajectory) else save_trajectory)(
+            tmp / TRAJECTORY, trajectory)
         progress("render", clip.num_frames)
         render_report = _render_outputs(tmp, clip, trajectory, robot, cfg.size, timings, model_path is None,
                                         lambda n: progress("render", -n))
@@ -190,7 +246,16 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
     return report
 
 
-def _render_outputs(out: Path, clip: HandClip, trajectory: Trajectory, robot: Robot, size: tuple[int, int] | None,
+def _nominalize(trajectory: AnyTrajectory, robot: AnyRobot) -> tuple[AnyTrajectory, dict[str, Any]]:
+    """`nominalize_stage`, arm by arm for two arms (the report per arm)."""
+    if not isinstance(trajectory, BimanualTrajectory):
+        return nominalize_stage(trajectory, robot)
+    done = {side: nominalize_stage(arm, robot.arms[side]) for side, arm in trajectory.arms.items()}
+    return (BimanualTrajectory(trajectory.robot, done["right"][0], done["left"][0]),
+            {side: report for side, (_, report) in done.items()})
+
+
+def _render_outputs(out: Path, clip: HandClip, trajectory: AnyTrajectory, robot: AnyRobot, size: tuple[int, int] | None,
                     timings: dict[str, float], with_preview: bool, on_frames: Callable[[int], None]) -> dict[str, Any]:
     """Render the streams chunk by chunk into ``out``'s streams, composite, overlay and (``with_preview``) preview
     (`h2r.output_folder`), holding one chunk's frames at a time; returns the render report. Adds the render and overlay

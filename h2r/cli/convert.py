@@ -27,8 +27,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("input", help="hand clip .npz, DexYCB camera folder, HO-3D sequence folder or video file")
     p.add_argument("-o", "--output", help="output directory (default: out/<input name>)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output directory")
-    p.add_argument("--base-pose", metavar="V,V,...", help="robot base in the camera frame: x,y,z,roll,pitch,yaw "
-                                                          "or 16 numbers of a 4x4 (default: automatic)")
+    p.add_argument("--base-pose", metavar="V,V,...", action="append",
+                   help="robot base in the camera frame: x,y,z,roll,pitch,yaw or 16 numbers of a 4x4 (default: "
+                        "automatic); a two-arm robot takes it twice, the right arm's base then the left arm's")
     p.add_argument("--depth", help="videos only: folder of 16-bit depth PNGs (millimetres), one per frame")
     p.add_argument("--json", action="store_true", help="print a machine-readable summary on stdout")
     add_conversion_options(p)
@@ -51,16 +52,38 @@ def add_conversion_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=nonnegative_int, default=0, help="sampling seed (default 0)")
     p.add_argument("--side", choices=SIDES, default="right", metavar="SIDE",
                    help="videos only: which hand (%(choices)s; default %(default)s)")
+    p.add_argument("--hand", choices=("right", "left"),
+                   help="of a two-hand clip, the hand a one-arm robot follows (a two-arm robot follows both)")
 
 
 def conversion_config(args: argparse.Namespace, T_cam_base: np.ndarray | None = None) -> ConvertConfig:
-    """The ``ConvertConfig`` that the options of ``add_conversion_options`` describe."""
+    """The ``ConvertConfig`` that the options of ``add_conversion_options`` describe; ``T_cam_base`` (4, 4), or
+    (2, 4, 4) for a two-arm robot's bases (right, left)."""
     from h2r.pipeline import ConvertConfig
 
     return ConvertConfig(robot=args.robot, mode=args.mode, hand_scale=args.hand_scale, grasp=args.grasp,
-                         nominalize=args.nominalize, size=args.size,
-                         T_cam_base=None if T_cam_base is None else tuple(map(tuple, T_cam_base.tolist())),
+                         nominalize=args.nominalize, size=args.size, hand=args.hand,
+                         T_cam_base=None if T_cam_base is None else _nested(T_cam_base.tolist()),
                          generate=not args.no_generate, model=args.model, steps=args.steps, seed=args.seed)
+
+
+def _nested(values: list) -> tuple:
+    return tuple(_nested(v) if isinstance(v, list) else v for v in values)
+
+
+def base_poses(texts: list[str] | None) -> np.ndarray | None:
+    """``--base-pose`` given once (4, 4) or once per arm (2, 4, 4); None when not given."""
+    import numpy
+
+    from h2r.errors import H2RError
+
+    if not texts:
+        return None
+    if len(texts) > 2:
+        raise H2RError(f"--base-pose is given {len(texts)} times; once for a one-arm robot, twice (right, then left) "
+                       "for a two-arm one")
+    poses = [base_pose(text) for text in texts]
+    return poses[0] if len(poses) == 1 else numpy.stack(poses)
 
 
 class _StageBars:
@@ -84,7 +107,7 @@ class _StageBars:
 def run(args: argparse.Namespace) -> int:
     from h2r.pipeline import convert
 
-    cfg = conversion_config(args, base_pose(args.base_pose))
+    cfg = conversion_config(args, base_poses(args.base_pose))
     out = Path(args.output or Path("out") / Path(args.input.rstrip("/")).stem)
     bars = _StageBars()
     try:
@@ -97,8 +120,16 @@ def run(args: argparse.Namespace) -> int:
         return 0
     r = report["retarget"]
     print(f"{args.input}: {report['input_format']}, {report['frames']} frames at {report['fps']:g} fps -> {out}/")
-    print(f"  robot {report['robot']}: wrist error {r['wrist_pos_err_mm']['mean']:.1f} mm, fingertip error "
-          f"{r['fingertip_err_mm']['mean']:.1f} mm (mean)")
+    if "arm_gap_mm" in r:  # two arms
+        for side in ("right", "left"):
+            arm = r[side]
+            print(f"  {side} arm {r['arms'][side]}: wrist error {arm['wrist_pos_err_mm']['mean']:.1f} mm "
+                  f"{arm['wrist_rot_err_deg']['mean']:.1f} deg, fingertip error {arm['fingertip_err_mm']['mean']:.1f} "
+                  f"mm (mean), {arm['joint_limit_violations']} limit violations")
+        print(f"  arms at least {r['arm_gap_mm']['min']:.0f} mm apart; solved in {r['solve_cpu_s']:.1f} s CPU")
+    else:
+        print(f"  robot {report['robot']}: wrist error {r['wrist_pos_err_mm']['mean']:.1f} mm, fingertip error "
+              f"{r['fingertip_err_mm']['mean']:.1f} mm (mean)")
     print(f"  grasp: {r['grasp']['why']}")
     print(f"  outputs: {', '.join(report['outputs'])}")
     print("  timings: " + ", ".join(f"{k} {v:.1f} s" for k, v in report["timings_s"].items()))

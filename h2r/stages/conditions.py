@@ -8,6 +8,10 @@ inference. There robot streams are rendered at the model's size (not resized), t
 scene depth is nearest-resized, both depths go through ``render.depth.encode_depth``, and the per-frame state
 vector (for the AdaLN baseline) comes from the robot's forward kinematics. Scene depth is left out when it is
 unknown (training clips without it; a streams bundle whose scene depth is all 0).
+
+A two-arm robot's trajectory (`h2r.formats.bimanual_trajectory`) renders both arms in one pass
+(`h2r.stages.robot_rendering.render_arms_streams`): ``seg_links`` name each arm's links ``right/...`` and
+``left/...``, the end-effector depth holds both hands. It has no state vector (the state layouts know one arm).
 """
 
 from __future__ import annotations
@@ -19,12 +23,14 @@ from scipy.spatial.transform import Rotation
 
 from h2r import __version__
 from h2r.errors import H2RError
+from h2r.formats.bimanual_trajectory import BimanualTrajectory
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsBundle
 from h2r.formats.trajectory import Trajectory
 from h2r.images import resize_frames
 from h2r.robots import Robot, load_robot
-from h2r.stages.robot_rendering import render_robot_streams, robot_parts, segment_links
+from h2r.robots.bimanual import BimanualRobot, load_bimanual
+from h2r.stages.robot_rendering import ArmPose, render_arms_streams, robot_parts, segment_arm_links, segment_links
 from h2r.stages.static_context import build_static_context, chunks, clip_camera, is_moving
 from render import Camera
 from render.depth import encode_depth
@@ -32,20 +38,51 @@ from render.depth import encode_depth
 COMPOSITE_DEPTH_TOLERANCE_M = 0.01
 
 
-def check_joint_names(trajectory: Trajectory, robot: Robot) -> None:
-    """One-line error unless the trajectory's joints are the robot's, in order."""
+AnyTrajectory = Trajectory | BimanualTrajectory
+AnyRobot = Robot | BimanualRobot
+
+
+def check_joint_names(trajectory: AnyTrajectory, robot: AnyRobot) -> None:
+    """One-line error unless the trajectory's joints are the robot's, in order (each arm's, for two arms)."""
+    if isinstance(trajectory, BimanualTrajectory) != isinstance(robot, BimanualRobot):
+        raise H2RError(f"a {'two' if isinstance(trajectory, BimanualTrajectory) else 'one'}-arm trajectory does not "
+                       f"fit robot {robot.name}; retarget for this robot")
+    if isinstance(trajectory, BimanualTrajectory):
+        for side, arm in trajectory.arms.items():
+            check_joint_names(arm, robot.arms[side])
+        return
     if tuple(trajectory.joint_names) != tuple(robot.joint_names):
         raise H2RError(f"trajectory joints ({', '.join(trajectory.joint_names)}) do not match robot {robot.name} "
                        f"({', '.join(robot.joint_names)}); retarget for this robot")
 
 
-def render_stage(trajectory: Trajectory, clip: HandClip, size: tuple[int, int] | None = None,
-                 robot: Robot | None = None, on_frames: Callable[[int], None] | None = None) -> StreamsBundle:
+def robot_of(trajectory: AnyTrajectory) -> AnyRobot:
+    """The robot a trajectory names (a two-arm one for a two-arm trajectory)."""
+    return (load_bimanual if isinstance(trajectory, BimanualTrajectory) else load_robot)(trajectory.robot)
+
+
+def arm_poses(trajectory: AnyTrajectory, robot: AnyRobot, frames: slice = slice(None)) -> list[ArmPose]:
+    """``(robot, q of frames, T_cam_base)`` of each arm (one, or right then left), for `render_arms_streams`."""
+    if isinstance(trajectory, BimanualTrajectory):
+        return [(robot.arms[side], arm.q[frames], arm.T_cam_base) for side, arm in trajectory.arms.items()]
+    return [(robot, trajectory.q[frames], trajectory.T_cam_base)]
+
+
+def segmentation_meta(robot: AnyRobot) -> dict[str, list]:
+    """``seg_links`` and ``seg_is_eef`` of the streams: per segmentation index, its link (``side/link`` for two
+    arms) and whether it is an end-effector part."""
+    arms = robot.arms if isinstance(robot, BimanualRobot) else {"": robot}
+    links = segment_arm_links(arms) if isinstance(robot, BimanualRobot) else segment_links(robot)
+    return {"seg_links": links, "seg_is_eef": [part.is_eef for arm in arms.values() for part in robot_parts(arm)]}
+
+
+def render_stage(trajectory: AnyTrajectory, clip: HandClip, size: tuple[int, int] | None = None,
+                 robot: AnyRobot | None = None, on_frames: Callable[[int], None] | None = None) -> StreamsBundle:
     """Render robot streams along ``trajectory`` in the clip's camera and the clip's static context.
 
     Args:
         size: Output (H, W); default the clip's image size (intrinsics are scaled with it).
-        robot: The robot (default ``load_robot(trajectory.robot)``).
+        robot: The robot (default: the one the trajectory names).
         on_frames: Called with the number of robot frames rendered after each chunk (progress).
     """
     renderer = BundleRenderer(trajectory, clip, size, robot)
@@ -68,9 +105,9 @@ ROBOT_STREAMS = ("robot_rgb", "robot_depth", "eef_depth", "robot_seg")
 class BundleRenderer:
     """Renders a trajectory's streams bundle chunk by chunk (`render`); the static context is built first."""
 
-    def __init__(self, trajectory: Trajectory, clip: HandClip, size: tuple[int, int] | None = None,
-                 robot: Robot | None = None):
-        self.trajectory, self.robot = trajectory, robot or load_robot(trajectory.robot)
+    def __init__(self, trajectory: AnyTrajectory, clip: HandClip, size: tuple[int, int] | None = None,
+                 robot: AnyRobot | None = None):
+        self.trajectory, self.robot = trajectory, robot or robot_of(trajectory)
         check_joint_names(trajectory, self.robot)
         if len(trajectory.q) != clip.num_frames:
             raise H2RError(f"trajectory has {len(trajectory.q)} frames but the clip has {clip.num_frames}; "
@@ -81,15 +118,14 @@ class BundleRenderer:
         self.static = build_static_context(clip, self.camera)
         robot = self.robot
         self.meta = {"K": self.camera.K.tolist(), "fps": trajectory.fps, "robot": robot.name,
-                     "seg_links": segment_links(robot), "seg_is_eef": [part.is_eef for part in robot_parts(robot)],
-                     "camera": "moving" if self.moving else "fixed",
+                     **segmentation_meta(robot), "camera": "moving" if self.moving else "fixed",
                      "provenance": {"h2r_version": __version__, "scene_depth": "clip depth" if clip.depth is not None
                                     else "none (clip has no depth)", "text": clip.text}}
 
     def render(self, frames: slice) -> StreamsBundle:
         """The bundle of ``frames`` (a fixed camera's static streams: its one plate)."""
-        streams = render_robot_streams(self.robot, self.trajectory.q[frames], self.trajectory.T_cam_base,
-                                       self.camera, None if self.T_world_cam is None else self.T_world_cam[frames])
+        streams = render_arms_streams(arm_poses(self.trajectory, self.robot, frames), self.camera,
+                                      None if self.T_world_cam is None else self.T_world_cam[frames])
         static_rgb, scene_depth = self.static.frames(frames)
         return StreamsBundle(static_rgb=static_rgb, scene_depth=scene_depth, robot_rgb=streams.rgb,
                              robot_depth=streams.depth_m, eef_depth=streams.eef_depth_m, robot_seg=streams.seg,
@@ -123,21 +159,28 @@ def model_conditions(robot: Robot, q: np.ndarray, T_cam_base: np.ndarray, camera
     ``camera`` is the camera of ``static_rgb``/``scene_depth_m`` (T or 1 frames, repeated to T);
     ``scene_depth`` is left out when no scene depth is known.
     """
-    streams = render_robot_streams(robot, q, T_cam_base, camera.resized(height, width), T_world_cam)
-    conditions = {**_static_conditions(static_rgb, scene_depth_m, len(q), height, width),
-                  "robot_rgb": streams.rgb, "eef_depth": encode_depth(streams.eef_depth_m)}
+    conditions = arms_conditions([(robot, q, T_cam_base)], camera, static_rgb, scene_depth_m, height, width,
+                                 T_world_cam)
     return conditions, state_vector(robot, q)
 
 
-def bundle_conditions(bundle: StreamsBundle, height: int, width: int, trajectory: Trajectory | None = None,
-                      T_world_cam: np.ndarray | None = None, robot: Robot | None = None
+def arms_conditions(arms: list[ArmPose], camera: Camera, static_rgb: np.ndarray, scene_depth_m: np.ndarray | None,
+                    height: int, width: int, T_world_cam: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """`model_conditions`' streams for one or more arms rendered together (no state)."""
+    streams = render_arms_streams(arms, camera.resized(height, width), T_world_cam)
+    return {**_static_conditions(static_rgb, scene_depth_m, streams.num_frames, height, width),
+            "robot_rgb": streams.rgb, "eef_depth": encode_depth(streams.eef_depth_m)}
+
+
+def bundle_conditions(bundle: StreamsBundle, height: int, width: int, trajectory: AnyTrajectory | None = None,
+                      T_world_cam: np.ndarray | None = None, robot: AnyRobot | None = None
                       ) -> tuple[dict[str, np.ndarray], np.ndarray | None]:
     """The conditions (and state) of a streams bundle at the model's ``height`` x ``width``, as training builds them.
 
     With the bundle's ``trajectory`` the robot is rendered at that size in the bundle's camera (`model_conditions`;
     a moving camera also needs its ``T_world_cam (T, 4, 4)``). Without it the bundle's robot streams are resized
-    (what training saw only when the bundle is at the model's size) and there is no state. ``robot`` is the
-    trajectory's robot when the caller has it (default: looked up).
+    (what training saw only when the bundle is at the model's size) and there is no state, as for a two-arm
+    trajectory. ``robot`` is the trajectory's robot when the caller has it (default: looked up).
     """
     scene_depth_m = bundle.scene_depth if (bundle.scene_depth > 0).any() else None
     if trajectory is None:
@@ -145,7 +188,7 @@ def bundle_conditions(bundle: StreamsBundle, height: int, width: int, trajectory
                       "robot_rgb": resize_frames(bundle.robot_rgb, height, width),
                       "eef_depth": encode_depth(resize_frames(bundle.eef_depth, height, width, mode="nearest"))}
         return conditions, None
-    robot = robot or load_robot(trajectory.robot)
+    robot = robot or robot_of(trajectory)
     check_joint_names(trajectory, robot)
     if len(trajectory.q) != bundle.num_frames:
         raise H2RError(f"the trajectory has {len(trajectory.q)} frames but the streams {bundle.num_frames}; "
@@ -154,6 +197,9 @@ def bundle_conditions(bundle: StreamsBundle, height: int, width: int, trajectory
         raise H2RError("the streams are of a moving camera: its path (the hand clip's T_world_cam) is needed to "
                        "render the robot at the model's size; give the clip")
     camera = Camera(np.asarray(bundle.meta["K"]), *bundle.robot_rgb.shape[1:3])
+    if isinstance(trajectory, BimanualTrajectory):
+        return arms_conditions(arm_poses(trajectory, robot), camera, bundle.static_rgb, scene_depth_m, height, width,
+                               T_world_cam), None
     return model_conditions(robot, trajectory.q, trajectory.T_cam_base, camera, bundle.static_rgb, scene_depth_m,
                             height, width, T_world_cam)
 

@@ -8,18 +8,20 @@ from typing import Any
 import numpy as np
 
 from h2r.errors import H2RError
+from h2r.formats.bimanual_trajectory import BimanualTrajectory
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsBundle
 from h2r.formats.trajectory import Trajectory
 from h2r.images import resize_frames
 from h2r.robots import Robot
+from h2r.robots.bimanual import BimanualRobot
 from h2r.sampler import Sampler, local_sampler
 from h2r.stages.conditions import bundle_conditions
 
 
-def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | None, clip: HandClip | None,
+def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | BimanualTrajectory | None, clip: HandClip | None,
                    model_path: str | os.PathLike, steps: int | None = None, seed: int = 0,
-                   sampler: Sampler | None = None, robot: Robot | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+                   sampler: Sampler | None = None, robot: Robot | BimanualRobot | None = None) -> tuple[np.ndarray, dict[str, Any]]:
     """The world model's robot video (T, H, W, 3) at the bundle's size, and what was run.
 
     The model samples at its own training resolution from conditions built exactly as for training
@@ -37,6 +39,9 @@ def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | None, clip: H
     uses_state = get_layout(model_cfg.layout).uses_state
     if trajectory is None and uses_state:
         raise H2RError(f"{model_path}: layout {model_cfg.layout!r} needs the robot trajectory, which was not given")
+    if isinstance(trajectory, BimanualTrajectory) and uses_state:
+        raise H2RError(f"{model_path}: layout {model_cfg.layout!r} conditions on one arm's state; a two-arm robot "
+                       "needs a rendering-only model (mesh_depth, as checkpoints/default) or --no-generate")
     T_world_cam = clip.T_world_cam if clip is not None and bundle.meta.get("camera") == "moving" else None
     conditions, state = bundle_conditions(bundle, model_cfg.height, model_cfg.width, trajectory, T_world_cam, robot)
     sampled = (sampler or local_sampler(model_path))(conditions, state if uses_state else None, steps, seed)

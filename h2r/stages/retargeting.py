@@ -16,16 +16,20 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import time
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from h2r.errors import H2RError
+from h2r.formats.bimanual_trajectory import BimanualTrajectory
 from h2r.formats.hand_clip import HandClip, check_hand_geometry
 from h2r.formats.scene_truth import SCENE_KEYS, SceneTruth, load_scene_truth
 from h2r.formats.trajectory import Trajectory
 from h2r.robots import Robot, load_robot
+from h2r.robots.bimanual import SIDES, BimanualRobot
+from retarget.bimanual import BimanualRetargeter
 from retarget.errors import RetargetError
 from retarget.grasp import ObjectGeometry
 from retarget.placement import UP_CAM, table_plane
@@ -189,3 +193,39 @@ def retarget_clip(clip: HandClip, robot_name: str, mode: str = "trajectory", T_c
               "placement": "given" if T_cam_base is not None else placement, **result.report,
               "grasp": {"why": why, **grasp}}
     return trajectory, dataclasses.replace(result, report=report)
+
+
+@lru_cache(maxsize=4)
+def _cached_bimanual(pair: BimanualRobot, configs: tuple[RetargetConfig, RetargetConfig]) -> BimanualRetargeter:
+    return BimanualRetargeter(*(_cached_retargeter(arm, config) for arm, config in zip((pair.right, pair.left),
+                                                                                     configs)))
+
+
+def retarget_bimanual_clip(clip: HandClip, pair: BimanualRobot, mode: str = "trajectory",
+                           T_cam_base: dict[str, np.ndarray] | None = None, hand_scale: float | None = None
+                           ) -> tuple[BimanualTrajectory, dict]:
+    """Retarget a two-hand clip onto a two-arm robot in one whole-clip problem that keeps the arms apart
+    (``retarget.bimanual``); each arm follows the hand of its side. ``T_cam_base`` ``{"right": (4, 4), "left":
+    (4, 4)}`` places the bases (None: both on the clip's table plane). The report holds each arm's figures under
+    ``right`` and ``left`` and the arms' gap."""
+    if not clip.is_bimanual:
+        raise H2RError(f"a one-hand clip ({clip.side}), but {pair.name} has two arms; use --robot "
+                       f"{pair.arms[clip.side].name} for one hand, or a two-hand clip")
+    for side in SIDES:
+        check_hand_geometry(clip.one_hand(side), f"the {side} hand")
+    configs = tuple(default_config(arm) if hand_scale is None else default_config(arm, hand_scale=hand_scale)
+                    for arm in (pair.right, pair.left))
+    retargeter = _cached_bimanual(pair, configs)
+    up_cam, table_height_m, placement = clip_table(clip)
+    start_cpu_s = time.process_time()
+    result = retargeter.retarget({side: keypoints_in_first_camera(clip.one_hand(side)) for side in SIDES}, clip.fps,
+                                 T_cam_base=T_cam_base, mode=mode, up_cam=up_cam, table_height_m=table_height_m)
+    solve_cpu_s = time.process_time() - start_cpu_s
+    arms = {side: Trajectory(q=result.q[side], joint_names=arm.joint_names, fps=clip.fps, robot=arm.name,
+                             T_cam_base=result.T_cam_base[side]) for side, arm in pair.arms.items()}
+    trajectory = BimanualTrajectory(pair.name, arms["right"], arms["left"])
+    report = {"robot": pair.name, "arms": {side: arm.name for side, arm in pair.arms.items()}, "clip_side": "both",
+              "placement": "given" if T_cam_base is not None else placement, **result.report,
+              "solve_cpu_s": float(solve_cpu_s),
+              "grasp": {"why": "off: two-arm retargeting has no grasp terms yet", "enabled": False}}
+    return trajectory, report

@@ -4,12 +4,17 @@ The robot's visual meshes are simplified once (99% of the surface within 2 mm fo
 for the hand or gripper, see ``render.mesh.simplify``; measured against ray casting of the original
 meshes at 480x832: about 1% of robot pixels change, median depth change 0.6 mm) and cached on disk under the h2r cache (``render-meshes``), keyed by the assembled URDF; the uploaded GPU
 (or llvmpipe) buffers are kept per robot and image size for the life of the process.
+
+Several arms, each on its own base (a two-arm robot: right, then left), render in one pass (`render_arms_streams`):
+their parts share one rasteriser, so the segmentation tells the arms apart (`segment_arm_links`) and the
+end-effector depth holds every hand.
 """
 
 from __future__ import annotations
 
 import functools
 import os
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -55,9 +60,9 @@ def _robot_parts(robot: Robot, tolerance_m: float) -> tuple[MeshPart, ...]:
 
 
 @functools.lru_cache(maxsize=4)
-def _rasterizer(robot: Robot, height: int, width: int, pid: int) -> Rasterizer:
+def _rasterizer(robots: tuple[Robot, ...], height: int, width: int, pid: int) -> Rasterizer:
     """One per process (``pid``): an OpenGL context does not survive a fork into pool workers."""
-    return Rasterizer(robot_parts(robot), height, width)
+    return Rasterizer([part for robot in robots for part in robot_parts(robot)], height, width)
 
 
 def camera_poses_of_base(T_cam_base: np.ndarray, num_frames: int, T_world_cam: np.ndarray | None = None) -> np.ndarray:
@@ -80,13 +85,34 @@ def render_robot_streams(robot: Robot, q: np.ndarray, T_cam_base: np.ndarray, ca
 
     ``seg`` indexes ``robot.visual_geometries()`` (``-1`` = background); see ``segment_links``.
     """
-    q = np.asarray(q, dtype=np.float64)
-    if q.ndim != 2 or q.shape[1] != robot.nq:
-        raise H2RError(f"q must be (T, {robot.nq}) for robot {robot.name}, got {q.shape}")
-    T_cam_geom = camera_poses_of_base(T_cam_base, len(q), T_world_cam)[:, None] @ robot.link_poses(q)
-    return _rasterizer(robot, camera.height, camera.width, os.getpid()).render(T_cam_geom, camera)
+    return render_arms_streams([(robot, q, T_cam_base)], camera, T_world_cam)
+
+
+ArmPose = tuple[Robot, np.ndarray, np.ndarray]  # (robot, q (T, nq), T_cam_base (4, 4) in the first frame's camera)
+
+
+def render_arms_streams(arms: Sequence[ArmPose], camera: Camera, T_world_cam: np.ndarray | None = None
+                        ) -> RobotStreams:
+    """`render_robot_streams` of several arms at once, in one pass: ``seg`` indexes the arms' visual geometries
+    one arm after the other (``segment_arm_links``), ``eef_depth_m`` holds every arm's end effector."""
+    poses = []
+    for robot, q, T_cam_base in arms:
+        q = np.asarray(q, dtype=np.float64)
+        if q.ndim != 2 or q.shape[1] != robot.nq:
+            raise H2RError(f"q must be (T, {robot.nq}) for robot {robot.name}, got {q.shape}")
+        if poses and len(q) != len(poses[0]):
+            raise H2RError(f"the arms' trajectories have {len(poses[0])} and {len(q)} frames; they must match")
+        poses.append(camera_poses_of_base(T_cam_base, len(q), T_world_cam)[:, None] @ robot.link_poses(q))
+    robots = tuple(robot for robot, _, _ in arms)
+    return _rasterizer(robots, camera.height, camera.width, os.getpid()).render(np.concatenate(poses, axis=1),
+                                                                               camera)
 
 
 def segment_links(robot: Robot) -> list[str]:
     """The link of each segmentation index of ``render_robot_streams``."""
     return [part.name for part in robot_parts(robot)]
+
+
+def segment_arm_links(arms: dict[str, Robot]) -> list[str]:
+    """``side/link`` of each segmentation index of ``render_arms_streams`` with ``arms`` (side -> robot) in order."""
+    return [f"{side}/{link}" for side, robot in arms.items() for link in segment_links(robot)]

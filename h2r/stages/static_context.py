@@ -3,7 +3,8 @@ the camera path.
 
 Of a hand clip (`build_static_context`), at the render size: a fixed camera gets a clean plate (``render.static``);
 a moving camera (``T_world_cam`` that changes) gets TSDF fusion rendered along its path (``render.tsdf``). The hand
-mask is the clip's own ``hand_mask`` when it has one, else a silhouette drawn from its keypoints. Clip frames are
+mask is the clip's own ``hand_mask`` when it has one, else a silhouette drawn from its keypoints (both hands'
+for a two-hand clip). Clip frames are
 read ``CHUNK_FRAMES`` at a time, so a fixed camera's context takes one chunk's memory, not the clip's.
 
 Of a simulated clip (`StaticScene`): the robot-free scene in the clip's start state, rendered along the clip's
@@ -58,8 +59,8 @@ def clip_frames(clip: HandClip, size: tuple[int, int], frames: slice
     if clip.rgb is None:
         raise H2RError("the clip has no rgb frames, which the static scene context is made from; "
                        "use a clip with rgb (and ideally depth)")
-    hand = (clip.hand_mask[frames] if clip.hand_mask is not None
-            else hand_mask_from_keypoints(clip.keypoints[frames], clip_camera(clip)))
+    hand = clip.hand_mask[frames] if clip.hand_mask is not None else np.logical_or.reduce(
+        [hand_mask_from_keypoints(keypoints[frames], clip_camera(clip)) for keypoints in clip.hands.values()])
     rgb = resize_frames(np.asarray(clip.rgb[frames]), *size)
     mask = resize_frames(np.asarray(hand).astype(np.uint8), *size, mode="nearest").astype(bool)
     depth = None if clip.depth is None else resize_frames(np.asarray(clip.depth[frames]), *size, mode="nearest")
