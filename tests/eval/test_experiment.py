@@ -1,4 +1,4 @@
-"""benchmarks/experiment.py: --quick end to end (data, variants, evaluation, report) and its claim intervals."""
+"""benchmarks/experiment: --quick end to end (data, variants, evaluation, report) and its claim intervals."""
 
 from __future__ import annotations
 
@@ -17,8 +17,8 @@ REPO = Path(__file__).resolve().parents[2]
 @pytest.mark.slow
 def test_quick_experiment_writes_the_report(tmp_path):
     out = tmp_path / "report"
-    subprocess.run([sys.executable, str(REPO / "benchmarks" / "experiment.py"), "--quick", "--work",
-                    str(tmp_path / "work"), "--out", str(out), "--threads", "1", "--verify", "mesh_depth"],
+    subprocess.run([sys.executable, "-m", "benchmarks.experiment", "--quick", "--work", str(tmp_path / "work"),
+                    "--out", str(out), "--threads", "1", "--verify", "mesh_depth"],
                    check=True, cwd=REPO)
     text = (out / "results.md").read_text()
     for heading in ("paper Table 1", "paper Table 2", "Oracle-state", "Model-free baselines", "## Commands",
@@ -54,30 +54,31 @@ def test_quick_experiment_writes_the_report(tmp_path):
     controls = sorted((tmp_path / "work" / "controls").iterdir())
     assert [p.name for p in controls] == ["blur_0.5_1_2_9f.json", "test_blur_0.5_1_2_9f.json"]
     stamps = [p.stat().st_mtime_ns for p in controls]
-    again = subprocess.run([sys.executable, str(REPO / "benchmarks" / "experiment.py"), "--quick", "--work",
-                            str(tmp_path / "work"), "--out", str(tmp_path / "again"), "--report-only", "--threads", "1"],
+    again = subprocess.run([sys.executable, "-m", "benchmarks.experiment", "--quick", "--work", str(tmp_path / "work"), "--out", str(tmp_path / "again"), "--report-only", "--threads", "1"],
                            check=True, cwd=REPO, capture_output=True, text=True)
     assert "not run" not in again.stdout  # everything was done: the report is rebuilt from the runs
     assert [p.stat().st_mtime_ns for p in controls] == stamps  # the controls are read back, not recomputed
     assert (tmp_path / "again" / "results.md").read_text().split("Machine:")[1].split("\n", 1)[1] == \
         text.split("Machine:")[1].split("\n", 1)[1]
 
-    experiment = _module(REPO / "benchmarks" / "experiment.py")
+    design, report, run_module, ship = (_experiment(name) for name in ("design", "report", "run", "ship"))
     run = {key: {v: {int(k): r for k, r in seeds.items()} for v, seeds in data[key].items()}
            for key in ("results", "test_results")} | {"train_s": data["train_s"]}
-    runner = experiment.Runner(None)
+    runner = run_module.Runner(None)
     runner.commands = text.split("```\n")[1].split("\n```")[0].splitlines()
-    card_dir = experiment.ship_default(tmp_path / "work", run, 0, runner, experiment.QUICK, tmp_path / "default")
+    card_dir = ship.ship_default(tmp_path / "work", run, 0, runner, design.QUICK, tmp_path / "default")
     assert sorted(p.name for p in card_dir.iterdir()) == ["MODEL_CARD.md", "config.json", "model.safetensors"]
     card = (card_dir / "MODEL_CARD.md").read_text()
     assert "mesh_depth" in card and f"{psnr:.2f}" in card and "h2r simdata" in card and "--signal nominal" in card
     assert "--steps 30 " in card and "runs/nominal_mesh_depth_s0_30steps" in card
     assert "On 1 more held-out episodes" in card
+    assert "episodes of `panda_inspire` (`h2r simdata`, seed 1) of 20 frames at 32x48" in card  # read from the run
+    assert "command for 30 steps, where the other variants train 10" in card
 
-    skipping = dataclasses.replace(experiment.QUICK, skipped=("regression",))  # a scale that does not run it
+    skipping = dataclasses.replace(design.QUICK, skipped=("regression",))  # a scale that does not run it
     unrun = {key: run[key] | {"regression": {}} for key in ("results", "test_results")}
-    text_skip = experiment.report(run | unrun | {k: data[k] for k in ("controls", "reproduced", "data_provenance")},
-                                  [0], skipping, runner, tmp_path / "skip", 0.0).split("## Commands")[0]
+    text_skip = report.report(run | unrun | {k: data[k] for k in ("controls", "reproduced", "data_provenance")},
+                              [0], skipping, runner, tmp_path / "skip", 0.0).split("## Commands")[0]
     assert "Not run at this scale: `regression`" in text_skip and "not run yet" not in text_skip
     assert "A regression model" not in text_skip and "the regression model beats" not in text_skip
 
@@ -94,22 +95,25 @@ def test_quick_experiment_writes_the_report(tmp_path):
 
 def test_claim_intervals_resample_whole_episodes():
     """Clips of one episode move together: the episode interval spans the two episodes' means, the clip one not."""
-    experiment = _module(REPO / "benchmarks" / "experiment.py")
-    assert experiment.episode_of("episode_000036_moving_00034") == "episode_000036"
+    statistics = _experiment("statistics")
+    assert statistics.episode_of("episode_000036_moving_00034") == "episode_000036"
     a = {f"episode_00000{e}_{cam}_{start:05d}": {"psnr": 1.0 if e == 0 else -1.0}
          for e in (0, 1) for cam in ("fixed", "moving") for start in range(0, 85, 17)}
     b = {name: {"psnr": 0.0} for name in a}
-    d = experiment.paired_difference(a, b, "psnr")
+    d = statistics.paired_difference(a, b, "psnr")
     assert d["mean"] == 0.0 and d["clips"] == 20 and d["episodes"] == 2
     assert d["episodes_ci"] == (-1.0, 1.0)
     assert -0.6 < d["clips_ci"][0] < -0.2 and 0.2 < d["clips_ci"][1] < 0.6
 
 
-def _module(path: Path):
+def _experiment(name: str):
+    """Module ``name`` of the benchmarks/experiment package, imported as ``experiment.<name>`` (as rerun_check
+    imports it)."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("experiment", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up while the class is made
-    spec.loader.exec_module(module)
-    return module
+    if "experiment" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("experiment", REPO / "benchmarks" / "experiment" / "__init__.py")
+        package = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = package  # its modules import each other relative to it
+        spec.loader.exec_module(package)
+    return importlib.import_module(f"experiment.{name}")
