@@ -137,17 +137,20 @@ def hands_for_robot(clip: HandClip, robot: AnyRobot, hand: str | None = None, so
     return clip
 
 
-def _bimanual_retarget(clip: HandClip, cfg: ConvertConfig, robot: BimanualRobot) -> tuple[BimanualTrajectory,
-                                                                                       dict[str, Any]]:
-    from h2r.stages.retargeting import retarget_bimanual_clip
-
-    T_cam_base = None
-    if cfg.T_cam_base is not None:
-        poses = np.asarray(cfg.T_cam_base, dtype=np.float64)
+def base_poses(cfg: ConvertConfig, robot: AnyRobot) -> np.ndarray | dict[str, np.ndarray] | None:
+    """``cfg.T_cam_base`` for ``robot``: one (4, 4), or for two arms ``{"right": (4, 4), "left": (4, 4)}``; a
+    one-line error when their number is not the robot's number of arms."""
+    if cfg.T_cam_base is None:
+        return None
+    poses = np.asarray(cfg.T_cam_base, dtype=np.float64)
+    if isinstance(robot, BimanualRobot):
         if poses.shape != (2, 4, 4):
-            raise H2RError(f"{robot.name} has two arms: give one base pose per arm (right, then left), got one")
-        T_cam_base = dict(zip(SIDES, poses))
-    return retarget_bimanual_clip(clip, robot, cfg.mode, T_cam_base, cfg.hand_scale)
+            raise H2RError(f"{robot.name} has two arms: give one base pose per arm (--base-pose twice: right, then "
+                           "left)")
+        return dict(zip(SIDES, poses))
+    if poses.shape != (4, 4):
+        raise H2RError(f"{robot.name} has one arm: give one base pose (--base-pose once)")
+    return poses
 
 
 def retarget_stage(clip: HandClip, cfg: ConvertConfig, robot: AnyRobot | None = None,
@@ -157,15 +160,13 @@ def retarget_stage(clip: HandClip, cfg: ConvertConfig, robot: AnyRobot | None = 
     is the file the clip was loaded from: its object geometry, when it has some, turns the grasp terms on
     (``cfg.grasp``; `h2r.stages.retargeting.grasp_truth` decides, as for ``h2r retarget``). A two-arm robot
     follows both hands of a two-hand clip (no grasp terms), a one-arm one the hand `hands_for_robot` picks."""
-    from h2r.stages.retargeting import default_config, grasp_truth, retarget_clip
+    from h2r.stages.retargeting import default_config, grasp_truth, retarget_bimanual_clip, retarget_clip
 
     robot = robot or load_any_robot(cfg.robot)
     clip = hands_for_robot(clip, robot, cfg.hand, source or "")
+    T_cam_base = base_poses(cfg, robot)
     if isinstance(robot, BimanualRobot):
-        return _bimanual_retarget(clip, cfg, robot)
-    T_cam_base = None if cfg.T_cam_base is None else np.asarray(cfg.T_cam_base, dtype=np.float64)
-    if T_cam_base is not None and T_cam_base.shape != (4, 4):
-        raise H2RError(f"{robot.name} has one arm: give one base pose, got {len(T_cam_base)}")
+        return retarget_bimanual_clip(clip, robot, cfg.mode, T_cam_base, cfg.hand_scale)
     config = None if cfg.hand_scale is None else default_config(robot, hand_scale=cfg.hand_scale)
     truth, why_off = grasp_truth(source, clip, cfg.grasp)
     trajectory, result = retarget_clip(clip, cfg.robot, mode=cfg.mode, T_cam_base=T_cam_base, config=config,
@@ -211,6 +212,7 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
     with atomic_dir(out_dir, overwrite=overwrite) as tmp:
         progress("load", None)
         robot = load_any_robot(cfg.robot)  # the one lookup: every stage is handed the object
+        base_poses(cfg, robot)  # refused before any work, as a clip of the wrong hands below
         fmt, clip = timed("load", load_input, input_path, frames_on_disk=True, **loader_options)
         hands_for_robot(clip, robot, cfg.hand, input_path)  # refused before any work
         require_scene_images(clip)
