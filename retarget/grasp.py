@@ -11,9 +11,12 @@ the object's frame for the run: the thumb (a gripper's first finger) where the g
 leaves the object, the other fingers side by side where its opposite leaves it, each fingertip's centre
 ``grasp_pad_m - grasp_squeeze_m`` out from the surface, i.e. its pad commanded ``grasp_squeeze_m`` into the
 object: the position-controlled hand then presses on it, the force that holds it. Over ``grasp_lead_s`` before
-the hold and after it the fingertips are drawn, ever more and then less, to those contacts moved
-``grasp_clearance_m`` further out: the
-hand opens round the object before it closes and before it leaves, and its approach axis
+the hold the fingertips are drawn (the weight ramping up over its first half) to a pre-grasp: the contacts
+moved ``grasp_clearance_m`` out from the surface and twice that back against the approach (the human palm
+normal), and
+over its second half from there straight in to the contacts; after the hold the same in reverse. While the
+fingertips are drawn to contacts the robot's wrist and finger shape are free of the human's (the robot's
+hand is not the human's: wrist to wrist, a gripper's fingers would stand in the object), and its approach axis
 (``RetargetSpec.approach_axis``) follows the human palm normal. In every frame the robot's other fingertip
 and intermediate points (``collision_radius_m`` spheres) and its palm and finger spheres
 (``RetargetSpec.palm_spheres``, ``finger_spheres``; the fingers' not while holding) keep out of the nearest
@@ -118,7 +121,7 @@ class GraspTargets:
 
     object_params: np.ndarray  # (T, PARAMS_PER_OBJECT) the nearest (or held) object, robot base frame
     held: np.ndarray  # (T,) bool: the hand holds it
-    approach: np.ndarray  # (T,) in [0, 1]: ramps up over grasp_lead_s before a hold, down after it: the open hand
+    approach: np.ndarray  # (T,) in [0, 1]: ramps up over grasp_lead_s before a hold, down after it: the pre-grasp
     contact_base: np.ndarray  # (T, F, 3) robot fingertip centre targets while held or approaching (base frame)
     object_index: np.ndarray  # (T,) index into the objects given
 
@@ -171,9 +174,10 @@ def grasp_axis(params: np.ndarray, approach: np.ndarray, thumb_side: np.ndarray)
 
 
 def _local_contacts(params: np.ndarray, approach: np.ndarray, thumb_side: np.ndarray, thumb: int, fingers: int,
-                    gap_m: float, clearance_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Contact and open-hand targets ``(F, 3)`` in the object's frame: the thumb where :func:`grasp_axis` leaves
-    the object, the other fingers side by side where its opposite does, ``gap_m`` (``clearance_m`` more) out."""
+                    gap_m: float, squeeze_m: float, clearance_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Grip, touch and pre-grasp targets ``(F, 3)`` in the object's frame: the thumb where :func:`grasp_axis`
+    leaves the object, the other fingers side by side where its opposite does, ``gap_m`` out (touch:
+    ``squeeze_m`` more; pre-grasp: ``clearance_m`` further out and back against ``approach``)."""
     T_obj = _poses(params)
     axis = grasp_axis(params, approach, thumb_side)
     tangent = _unit(np.cross(axis, approach)) if np.linalg.norm(np.cross(axis, approach)) > 1e-6 else \
@@ -187,8 +191,16 @@ def _local_contacts(params: np.ndarray, approach: np.ndarray, thumb_side: np.nda
         directions[thumb] = axis
     surface = _surface_along(params, origins, directions)
     normal = _unit(signed_distance(surface, np.tile(params, (fingers, 1)))[1])
-    grip, open_ = surface + gap_m * normal, surface + (gap_m + clearance_m) * normal
-    return (grip - T_obj[:3, 3]) @ T_obj[:3, :3], (open_ - T_obj[:3, 3]) @ T_obj[:3, :3]
+    grip, touch = surface + gap_m * normal, surface + (gap_m + squeeze_m) * normal
+    pre = touch + clearance_m * (normal - 2 * approach)
+    return tuple((x - T_obj[:3, 3]) @ T_obj[:3, :3] for x in (grip, touch, pre))
+
+
+def _lead_in(frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(weight, blend)`` over the ``frames`` before a hold: the weight ramps 0 -> 1 over the first half while the
+    targets are the pre-grasp (blend 0), then the targets move to the touch contacts (blend 0 -> 1)."""
+    u = (np.arange(frames) + 1) / frames
+    return np.minimum(1.0, 2 * u), np.clip(2 * u - 1, 0.0, 1.0)
 
 
 def grasp_targets(keypoints: np.ndarray, valid: np.ndarray, objects: list[ObjectGeometry], T_cam_base: np.ndarray,
@@ -225,19 +237,27 @@ def grasp_targets(keypoints: np.ndarray, valid: np.ndarray, objects: list[Object
             path = params[start:stop, k, 9:12]
             if np.linalg.norm(path - path[0], axis=1).max() > MOVED_M:
                 runs.append((start, stop, k))
+    weight_in, blend_in = _lead_in(lead)
     for start, stop, k in runs:
-        grip, open_ = _local_contacts(params[start, k], R_base_palm[start][:, 0], R_base_palm[start][:, 1], thumb, F,
-                                      gap, config.grasp_clearance_m)
+        grip, touch, pre = _local_contacts(params[start, k], R_base_palm[start][:, 0], R_base_palm[start][:, 1],
+                                           thumb, F, gap, config.grasp_squeeze_m, config.grasp_clearance_m)
         held[start:stop] = True
-        before, after = np.arange(max(0, start - lead), start), np.arange(stop, min(T, stop + lead))
-        ramp = np.r_[(before - (start - lead)) / lead, (stop + lead - after) / lead]  # 0 -> 1 -> 0 about the hold
-        for frames, local, weight in ((np.arange(start, stop), grip, None), (np.r_[before, after], open_, ramp)):
-            if weight is not None:
-                keep = ~held[frames]
-                frames, approach[frames[keep]] = frames[keep], np.maximum(approach[frames[keep]], weight[keep])
-            for t in frames:
+        before = np.arange(start - lead, start)
+        after = np.arange(stop + lead - 1, stop - 1, -1)  # the lead-in backwards: the hand backs off the object
+        phases = [(np.arange(start, stop), np.ones(stop - start), np.ones(stop - start), grip)]
+        phases += [(frames, weight_in, blend_in, None) for frames in (before, after)]
+        for frames, weight, blend, local in phases:
+            keep = (frames >= 0) & (frames < T)
+            if local is None:
+                keep &= ~held[np.clip(frames, 0, T - 1)]
+            for t, w, b in zip(frames[keep], weight[keep], blend[keep]):
+                if not held[t]:
+                    if w < approach[t]:
+                        continue
+                    approach[t] = w
+                target = local if local is not None else (1 - b) * pre + b * touch
                 T_t = _poses(params[t, k])
-                contact[t] = local @ T_t[:3, :3].T + T_t[:3, 3]
+                contact[t] = target @ T_t[:3, :3].T + T_t[:3, 3]
                 object_params[t], nearest[t] = params[t, k], k
     approach[held] = 0.0
     return GraspTargets(object_params=object_params, held=held, approach=approach, contact_base=contact,

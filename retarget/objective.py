@@ -7,8 +7,8 @@ term toward ``q_rest``, in per-frame mode a term toward the previous frame's ``q
 self-collision term: spheres of ``collision_radius_m`` at the fingertip and intermediate frames of
 different fingers must not overlap (a squared hinge, m). Built with ``grasp=True`` it also holds the grasp
 terms of :mod:`retarget.grasp`: while the hand holds the frame's object, each fingertip's signed distance to it
-(m) and its offset from its contact point (m); in every frame the penetration of the other points (a squared
-hinge, m).
+(m) and its offset from its contact point (m), the wrist position, fingertip and pinch terms then released
+(weighted by ``1 - held - approach``); in every frame the penetration of the other points (a squared hinge, m).
 """
 
 from __future__ import annotations
@@ -72,21 +72,24 @@ class FrameObjective:
         grasp = p[offset + 2 * n_pair + 1:offset + 2 * n_pair + 1 + self.num_grasp]
         q_prev, sqrt_previous = p[offset + 2 * n_pair + 1 + self.num_grasp:-1], p[-1]
         R_ee, p_ee = kin.frame_expr(spec.ee_frame)
+        # while the fingertips are drawn to contacts on an object, they, not the human's wrist and finger shape, place
+        # the hand (retarget.grasp): the human's hand is not the robot's
+        human = 1 - grasp[PARAMS_PER_OBJECT] - grasp[PARAMS_PER_OBJECT + 2] if self.grasp else 1
         terms = []
         if spec.has_arm:
-            terms.append(np.sqrt(cfg.wrist_position) * valid * (p_ee - wrist))
+            terms.append(np.sqrt(cfg.wrist_position) * valid * human * (p_ee - wrist))
             terms.append(np.sqrt(cfg.wrist_rotation / 2) * valid * (ca.vec(R_ee) - R_target))
         frames = list(spec.fingertip_frames) + list(spec.intermediate_frames)
         positions = [kin.frame_expr(f)[1] for f in frames]
         for i, position in enumerate(positions):
             weight = cfg.fingertip if i < len(spec.fingertip_frames) else cfg.intermediate
-            terms.append(np.sqrt(weight) * valid * (R_ee.T @ (position - p_ee) - vectors[:, i]))
+            terms.append(np.sqrt(weight) * valid * human * (R_ee.T @ (position - p_ee) - vectors[:, i]))
         if self.pairs:
             thumb = positions[spec.fingertip_keypoints.index(THUMB_TIP)]
             for j, finger in enumerate(self.pairs):
                 gap = positions[finger] - thumb
                 distance = ca.sqrt(ca.dot(gap, gap) + PINCH_EPS_M2)
-                terms.append(np.sqrt(cfg.pinch) * pinch_w[j] * (distance - pinch_m[j]))
+                terms.append(np.sqrt(cfg.pinch) * pinch_w[j] * human * (distance - pinch_m[j]))
         if cfg.self_collision > 0:
             for i, j in collision_pairs(spec):
                 gap = positions[i] - positions[j]

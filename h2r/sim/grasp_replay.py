@@ -3,8 +3,9 @@
 The trajectory is replayed through the robot's own position controller (``h2r.sim.binding``, as in
 ``h2r simdata`` and nominalization) in the clip's scene with its objects free, by contact alone (no weld;
 the robot base has no table contacts, as in ``h2r.sim.scene``). The robot starts at ``q[0]`` with the
-objects at their frame-0 poses and settles for ``SETTLE_S``; the target of the step from frame t to t+1 is
-``q[t+1]``; after the last frame the last target is held for ``SETTLE_S`` more, so that an object the
+objects at their frame-0 poses and settles for ``SETTLE_S``; over the step from frame t to t+1 the target moves
+linearly from ``q[t]`` to ``q[t+1]``, one physics step at a time (a joint controller interpolates its waypoints:
+a staircase of 16 fps set-points would jerk the arm and lag it by a frame); after the last frame the last target is held for ``SETTLE_S`` more, so that an object the
 grasp no longer holds has fallen. The clip succeeds when every object the hand moved
 (``SceneTruth.moved``) then lies within ``SUCCESS_RADIUS_M`` of its last pose in the clip.
 """
@@ -61,9 +62,9 @@ def replay_grasp(clip: HandClip, truth: SceneTruth, trajectory: Trajectory, robo
     settle = round(SETTLE_S / timestep_s)
     for _ in range(settle):
         mujoco.mj_step(model, data)
-    for target in trajectory.q[1:]:
-        robot_io.set_targets(model, data, target)
-        for _ in range(n_sub):
+    for q_from, q_to in zip(trajectory.q[:-1], trajectory.q[1:]):
+        for k in range(1, n_sub + 1):
+            robot_io.set_targets(model, data, q_from + (k / n_sub) * (q_to - q_from))
             mujoco.mj_step(model, data)
     for _ in range(settle):
         mujoco.mj_step(model, data)

@@ -116,3 +116,36 @@ def test_no_geometry_leaves_the_solution_unchanged_and_says_so(held_sphere_clip)
     assert np.array_equal(plain.q, empty.q)
     assert plain.report["grasp"] == {"enabled": False, "note": plain.report["grasp"]["note"]}
     assert "no object geometry" in plain.report["grasp"]["note"]
+
+
+def test_the_hand_comes_in_from_a_pregrasp_behind_the_object_and_squeezes_while_holding(panda_allegro_model):
+    """A 3 cm ball lifted from frame 30 with every hand keypoint 1 cm off its surface from frame 28: before the
+    hold the fingertips are drawn to contacts ``grasp_clearance_m`` out and ``2 grasp_clearance_m`` back
+    against the palm normal, then straight in to the surface; while held, ``grasp_squeeze_m`` into it."""
+    from retarget.grasp import grasp_targets
+
+    _, spec = panda_allegro_model
+    config, T, start = RetargetConfig(), 48, 28
+    poses = np.tile(np.eye(4), (T, 1, 1))
+    poses[30:, 2, 3] = np.linspace(0.0, 0.02, T - 30)
+    ball = ObjectGeometry("ball", "sphere", np.array([0.03, 0.0, 0.0]), poses)
+    keypoints = np.zeros((T, 21, 3))
+    keypoints[:, :, 0] = np.where(np.arange(T) >= start, 0.04, 0.3)[:, None]
+    keypoints[:, :, 2] = poses[:, None, 2, 3]
+    palm_normal = np.array([-1.0, 0.0, 0.0])  # toward the ball
+    R_base_palm = np.tile(np.column_stack([palm_normal, [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]), (T, 1, 1))
+    targets = grasp_targets(keypoints, np.ones(T, dtype=bool), [ball], np.eye(4), R_base_palm, spec, config, FPS)
+    lead = round(config.grasp_lead_s * FPS)
+    assert (targets.held == (np.arange(T) >= start)).all()
+    assert targets.approach[start - lead] < 0.1 and (targets.approach[start - lead // 2:start] == 1).all()
+    assert (targets.approach[:start - lead] == 0).all()
+
+    def surface_gap(t):
+        return np.linalg.norm(targets.contact_base[t] - poses[t, :3, 3], axis=1) - 0.03
+
+    pre = start - lead // 2  # the lead's middle: the pre-grasp
+    behind = (targets.contact_base[pre] - poses[pre, :3, 3]) @ palm_normal
+    assert (surface_gap(pre) > config.grasp_clearance_m).all()
+    assert (behind < -1.5 * config.grasp_clearance_m).all(), "the fingertips wait behind the ball"
+    assert np.allclose(surface_gap(start - 1), config.grasp_pad_m, atol=1e-4), "touching before the hold"
+    assert np.allclose(surface_gap(T - 1), config.grasp_pad_m - config.grasp_squeeze_m, atol=1e-4)
