@@ -78,6 +78,10 @@ ONSET_SLACK = 16  # frames after the lift (human) or the human's most closed fra
 MOVED_M = 0.001  # an object has moved (the hand lifts it) once it is this far from where it stood
 BOOTSTRAP = 2000
 DEX_METHODS = {"dex vector": "vector", "dex DexPilot": "dexpilot"}
+# diagnostics: h2r without one of its constraints or terms; dex's output through a rate limiter at the hand's
+# velocity limits (what the hand would execute)
+H2R_VARIANTS = {"h2r, no velocity limits": {"velocity_limits": False}, "h2r, no intermediate targets": {"intermediate": 0.0}}
+RATE_LIMITED = " rate-limited"
 LOWER_IS_BETTER = {"fingertip_mm": True, "pinch_r": False, "aperture_r": False, "onset_abs_lag_frames": True,
                    "velocity_violation_share": True}
 
@@ -268,6 +272,14 @@ def dex_retarget(robot: Robot, kind: str, target_root: np.ndarray, scale: float,
     return q, seconds
 
 
+def rate_limited(q: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """``q (T, n)`` followed by a rate limiter: each frame moves at most ``step (n,)`` toward its target."""
+    out = q.copy()
+    for t in range(1, len(q)):
+        out[t] = out[t - 1] + np.clip(q[t] - out[t - 1], -step, step)
+    return out
+
+
 def human_motion_clip(robot: Robot, path: Path) -> dict:
     """Every method's metrics on one simulated human clip."""
     clip = load_hand_clip(path)
@@ -293,8 +305,16 @@ def human_motion_clip(robot: Robot, path: Path) -> dict:
     target_root = target_palm @ T_root_palm[:3, :3].T + T_root_palm[:3, 3]
     hand_slice = slice(len(robot.arm_joints), robot.nq)
     runs = {"h2r": (result.q, h2r_s)}
+    for method, overrides in H2R_VARIANTS.items():
+        start = time.process_time()
+        q = retarget_clip(clip, robot.name, config=default_config(robot, **overrides), robot=robot)[1].q
+        runs[method] = q, time.process_time() - start
     for method, kind in DEX_METHODS.items():
-        runs[method] = dex_retarget(robot, kind, target_root, scale, result.q[:, :len(robot.arm_joints)])
+        q, seconds = dex_retarget(robot, kind, target_root, scale, result.q[:, :len(robot.arm_joints)])
+        runs[method] = q, seconds
+        q = q.copy()
+        q[:, hand_slice] = rate_limited(q[:, hand_slice], robot.v_max[hand_slice] / clip.fps)
+        runs[method + RATE_LIMITED] = q, seconds
     row = {"clip": path.name, "side": clip.side, "text": clip.text, "hand_scale": scale, "lift_frame": lift}
     for method, (q, seconds) in runs.items():
         row[method] = {**clip_metrics(palm_tips(robot, q), target_palm, human_pinch, human_aperture, lift,
@@ -313,7 +333,7 @@ def paired_interval(differences: np.ndarray) -> list[float]:
 def summarise(rows: list[dict]) -> dict:
     """Per method, the mean of each metric over clips (the lag over clips where the human closes and the robot
     does too), and h2r minus each dex method, paired over the same clips, with a 95 % interval."""
-    methods = ["h2r", *DEX_METHODS]
+    methods = list(rows[0])[list(rows[0]).index("h2r"):]
     out: dict = {}
     for method in methods:
         lags = [r[method]["onset_lag_frames"] for r in rows if r[method]["onset_lag_frames"] is not None]
@@ -325,7 +345,7 @@ def summarise(rows: list[dict]) -> dict:
                            closings=sum(r["h2r"]["human_closes"] for r in rows),
                            closings_missed=sum(r[method]["human_closes"] and r[method]["onset_lag_frames"] is None
                                                for r in rows))
-    for method in DEX_METHODS:
+    for method in methods[1:]:
         paired = {}
         for key, lower in LOWER_IS_BETTER.items():
             both = [(r["h2r"][key], r[method][key]) for r in rows
@@ -339,25 +359,25 @@ def summarise(rows: list[dict]) -> dict:
     return out
 
 
-def markdown_table(robot_name: str, summary: dict) -> str:
-    """The doc's table for one robot: one row per metric, one column per method."""
-    methods = ["h2r", *DEX_METHODS]
-    fmt = {"fingertip_mm": ("fingertip error (mm)", "{:.1f}"), "pinch_r": ("pinch r", "{:.3f}"),
-           "aperture_r": ("aperture r", "{:.3f}"), "onset_lag_frames": ("closing-onset lag (frames)", "{:+.2f}"),
+def markdown_table(summary: dict, methods: list[str], against: list[str]) -> str:
+    """A table of the doc: one row per metric, a column per method (means over clips), then h2r minus each of
+    ``against``, paired over clips, with its 95 % interval."""
+    fmt = {"fingertip_mm": ("fingertip error (mm)", "{:.2f}"), "pinch_r": ("pinch r", "{:.4f}"),
+           "aperture_r": ("aperture r", "{:.4f}"), "onset_lag_frames": ("closing-onset lag (frames)", "{:+.2f}"),
            "onset_abs_lag_frames": ("closing-onset lag, absolute (frames)", "{:.2f}"),
            "velocity_violation_share": ("hand joint steps over the velocity limit", "{:.1%}"),
            "cpu_ms_per_frame": ("CPU ms per frame", "{:.1f}")}
-    lines = [f"| {robot_name} | " + " | ".join(methods) + " | h2r − vector [95 % CI] | h2r − DexPilot [95 % CI] |",
-             "|---|" + "---:|" * (len(methods) + 2)]
+    lines = ["| | " + " | ".join(methods) + "".join(f" | h2r − {m} [95 % CI]" for m in against) + " |",
+             "|---|" + "---:|" * (len(methods) + len(against))]
     for key, (label, spec) in fmt.items():
         cells = ["–" if summary[m][key] is None else spec.format(summary[m][key]) for m in methods]
-        for method in DEX_METHODS:
+        for method in against:
             paired = summary[f"h2r vs {method}"].get(key)
             cells.append("" if paired is None or paired["h2r_minus_dex"] is None else
                          f"{paired['h2r_minus_dex']:+.3g} [{paired['ci95'][0]:+.3g}, {paired['ci95'][1]:+.3g}]")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     missed = ", ".join(f"{m} {summary[m]['closings_missed']}" for m in methods)
-    lines.append(f"\n{summary['h2r']['closings']} clips where the human closes; closings the robot misses: {missed}.")
+    lines.append(f"\n{summary['h2r']['closings']} clips where the human closes; closings missed: {missed}.")
     return "\n".join(lines)
 
 
@@ -375,7 +395,9 @@ def human_motion(clip_dir: Path, max_clips: int | None, robots: tuple[str, ...])
             print(f"{name} {i + 1}/{len(paths)} {path.name}: " + ", ".join(
                 f"{m} {rows[-1][m]['fingertip_mm']:.1f} mm" for m in ("h2r", *DEX_METHODS)), flush=True)
         summary = summarise(rows)
-        print(markdown_table(name, summary), flush=True)
+        print(f"\n{name}\n" + markdown_table(summary, ["h2r", *DEX_METHODS], list(DEX_METHODS)), flush=True)
+        limited = [m + RATE_LIMITED for m in DEX_METHODS]
+        print(markdown_table(summary, ["h2r", *H2R_VARIANTS, *limited], limited) + "\n", flush=True)
         out["robots"][name] = {**summary, "rows": rows}
     return out
 
