@@ -280,8 +280,8 @@ def rate_limited(q: np.ndarray, step: np.ndarray) -> np.ndarray:
     return out
 
 
-def human_motion_clip(robot: Robot, path: Path) -> dict:
-    """Every method's metrics on one simulated human clip."""
+def human_motion_clip(robot: Robot, path: Path, diagnostics: bool) -> dict:
+    """Every method's metrics on one simulated human clip (with ``diagnostics``, the variants too)."""
     clip = load_hand_clip(path)
     lift = first_object_motion(load_scene_truth(path, clip))
     start = time.process_time()
@@ -305,16 +305,17 @@ def human_motion_clip(robot: Robot, path: Path) -> dict:
     target_root = target_palm @ T_root_palm[:3, :3].T + T_root_palm[:3, 3]
     hand_slice = slice(len(robot.arm_joints), robot.nq)
     runs = {"h2r": (result.q, h2r_s)}
-    for method, overrides in H2R_VARIANTS.items():
+    for method, overrides in H2R_VARIANTS.items() if diagnostics else ():
         start = time.process_time()
         q = retarget_clip(clip, robot.name, config=default_config(robot, **overrides), robot=robot)[1].q
         runs[method] = q, time.process_time() - start
     for method, kind in DEX_METHODS.items():
         q, seconds = dex_retarget(robot, kind, target_root, scale, result.q[:, :len(robot.arm_joints)])
         runs[method] = q, seconds
-        q = q.copy()
-        q[:, hand_slice] = rate_limited(q[:, hand_slice], robot.v_max[hand_slice] / clip.fps)
-        runs[method + RATE_LIMITED] = q, seconds
+        if diagnostics:
+            q = q.copy()
+            q[:, hand_slice] = rate_limited(q[:, hand_slice], robot.v_max[hand_slice] / clip.fps)
+            runs[method + RATE_LIMITED] = q, seconds
     row = {"clip": path.name, "side": clip.side, "text": clip.text, "hand_scale": scale, "lift_frame": lift}
     for method, (q, seconds) in runs.items():
         row[method] = {**clip_metrics(palm_tips(robot, q), target_palm, human_pinch, human_aperture, lift,
@@ -381,7 +382,7 @@ def markdown_table(summary: dict, methods: list[str], against: list[str]) -> str
     return "\n".join(lines)
 
 
-def human_motion(clip_dir: Path, max_clips: int | None, robots: tuple[str, ...]) -> dict:
+def human_motion(clip_dir: Path, max_clips: int | None, robots: tuple[str, ...], diagnostics: bool) -> dict:
     """Part 2: the simulated human clips of ``clip_dir`` through every method, on every robot."""
     paths = sorted(clip_dir.glob("clip_*.npz"))[:max_clips]
     if not paths:
@@ -391,13 +392,14 @@ def human_motion(clip_dir: Path, max_clips: int | None, robots: tuple[str, ...])
         robot = load_robot(name)
         rows = []
         for i, path in enumerate(paths):
-            rows.append(human_motion_clip(robot, path))
+            rows.append(human_motion_clip(robot, path, diagnostics))
             print(f"{name} {i + 1}/{len(paths)} {path.name}: " + ", ".join(
                 f"{m} {rows[-1][m]['fingertip_mm']:.1f} mm" for m in ("h2r", *DEX_METHODS)), flush=True)
         summary = summarise(rows)
         print(f"\n{name}\n" + markdown_table(summary, ["h2r", *DEX_METHODS], list(DEX_METHODS)), flush=True)
-        limited = [m + RATE_LIMITED for m in DEX_METHODS]
-        print(markdown_table(summary, ["h2r", *H2R_VARIANTS, *limited], limited) + "\n", flush=True)
+        if diagnostics:
+            limited = [m + RATE_LIMITED for m in DEX_METHODS]
+            print(markdown_table(summary, ["h2r", *H2R_VARIANTS, *limited], limited) + "\n", flush=True)
         out["robots"][name] = {**summary, "rows": rows}
     return out
 
@@ -408,14 +410,18 @@ def main() -> None:
     parser.add_argument("--clips", type=Path, help="a folder of `h2r humansim` clips (the human part)")
     parser.add_argument("--max-clips", type=int, help="only the first N clips")
     parser.add_argument("--robots", nargs="+", default=HUMAN_ROBOTS)
+    parser.add_argument("--diagnostics", action="store_true",
+                        help="human part: also h2r without velocity limits or intermediate targets and dex "
+                             "rate-limited (written to human_motion_diagnostics)")
     args = parser.parse_args()
     if args.part != "solver" and args.clips is None:
         parser.error("the human part needs --clips DIR (an `h2r humansim` output folder)")
     results = load_json(RESULTS) if RESULTS.is_file() else {}
     if args.part in ("solver", "all"):
-        results = {**solver_accuracy(), "human_motion": results.get("human_motion")}
+        results = {**solver_accuracy(), **{k: v for k, v in results.items() if k.startswith("human_motion")}}
     if args.part in ("human", "all"):
-        results["human_motion"] = human_motion(args.clips, args.max_clips, tuple(args.robots))
+        key = "human_motion_diagnostics" if args.diagnostics else "human_motion"
+        results[key] = human_motion(args.clips, args.max_clips, tuple(args.robots), args.diagnostics)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     save_json(RESULTS, results)
 
