@@ -13,7 +13,9 @@ gets the same scaled fingertip targets h2r tracks (each clip's wrist → fingert
 the hand URDF's root link) and runs per frame, warm-started, no low-pass filter, joint limits on, velocity limits
 unknown to it. Metrics per clip (docs/retargeting_human_motion.md defines them): fingertip error (mm, palm frame,
 against the scaled targets), Pearson r of thumb–index pinch distance and of hand aperture between robot and human,
-closing-onset lag (frames), share of hand joint steps beyond the velocity limit. Results: the ``human_motion`` key.
+closing-onset lag (frames), share of hand joint steps beyond the velocity limit; dex's output is also scored
+through a rate limiter at the hand's velocity limits (what the hand would execute). Results: the ``human_motion``
+key; ``--diagnostics`` adds h2r without velocity limits and without intermediate targets (``human_motion_diagnostics``).
 
 dex-retargeting lives in its own environment (it imports torch), which sees this repository's venv (torch, pin)
 and source through a .pth file:
@@ -78,8 +80,8 @@ ONSET_SLACK = 16  # frames after the lift (human) or the human's most closed fra
 MOVED_M = 0.001  # an object has moved (the hand lifts it) once it is this far from where it stood
 BOOTSTRAP = 2000
 DEX_METHODS = {"dex vector": "vector", "dex DexPilot": "dexpilot"}
-# diagnostics: h2r without one of its constraints or terms; dex's output through a rate limiter at the hand's
-# velocity limits (what the hand would execute)
+# dex's output is also scored through a rate limiter at the hand's velocity limits (what the hand would execute);
+# diagnostics (--diagnostics): h2r without one of its constraints or terms
 H2R_VARIANTS = {"h2r, no velocity limits": {"velocity_limits": False}, "h2r, no intermediate targets": {"intermediate": 0.0}}
 RATE_LIMITED = " rate-limited"
 LOWER_IS_BETTER = {"fingertip_mm": True, "pinch_r": False, "aperture_r": False, "onset_abs_lag_frames": True,
@@ -312,10 +314,10 @@ def human_motion_clip(robot: Robot, path: Path, diagnostics: bool) -> dict:
     for method, kind in DEX_METHODS.items():
         q, seconds = dex_retarget(robot, kind, target_root, scale, result.q[:, :len(robot.arm_joints)])
         runs[method] = q, seconds
-        if diagnostics:
-            q = q.copy()
-            q[:, hand_slice] = rate_limited(q[:, hand_slice], robot.v_max[hand_slice] / clip.fps)
-            runs[method + RATE_LIMITED] = q, seconds
+    for method in DEX_METHODS:
+        q = runs[method][0].copy()
+        q[:, hand_slice] = rate_limited(q[:, hand_slice], robot.v_max[hand_slice] / clip.fps)
+        runs[method + RATE_LIMITED] = q, runs[method][1]
     row = {"clip": path.name, "side": clip.side, "text": clip.text, "hand_scale": scale, "lift_frame": lift}
     for method, (q, seconds) in runs.items():
         row[method] = {**clip_metrics(palm_tips(robot, q), target_palm, human_pinch, human_aperture, lift,
@@ -397,9 +399,9 @@ def human_motion(clip_dir: Path, max_clips: int | None, robots: tuple[str, ...],
                 f"{m} {rows[-1][m]['fingertip_mm']:.1f} mm" for m in ("h2r", *DEX_METHODS)), flush=True)
         summary = summarise(rows)
         print(f"\n{name}\n" + markdown_table(summary, ["h2r", *DEX_METHODS], list(DEX_METHODS)), flush=True)
-        if diagnostics:
-            limited = [m + RATE_LIMITED for m in DEX_METHODS]
-            print(markdown_table(summary, ["h2r", *H2R_VARIANTS, *limited], limited) + "\n", flush=True)
+        limited = [m + RATE_LIMITED for m in DEX_METHODS]
+        print(markdown_table(summary, ["h2r", *(H2R_VARIANTS if diagnostics else ()), *limited], limited) + "\n",
+              flush=True)
         out["robots"][name] = {**summary, "rows": rows}
     return out
 
@@ -411,8 +413,8 @@ def main() -> None:
     parser.add_argument("--max-clips", type=int, help="only the first N clips")
     parser.add_argument("--robots", nargs="+", default=HUMAN_ROBOTS)
     parser.add_argument("--diagnostics", action="store_true",
-                        help="human part: also h2r without velocity limits or intermediate targets and dex "
-                             "rate-limited (written to human_motion_diagnostics)")
+                        help="human part: also h2r without velocity limits and without intermediate targets "
+                             "(written to human_motion_diagnostics)")
     args = parser.parse_args()
     if args.part != "solver" and args.clips is None:
         parser.error("the human part needs --clips DIR (an `h2r humansim` output folder)")
