@@ -87,22 +87,15 @@ def base_pose(text: str | None) -> np.ndarray | None:
 
 
 def hand_for_robot(clip, robot: str, hand: str | None, source: str):
-    """The clip's hand that a one-arm ``robot`` follows (``--hand`` picks one of two); a one-line error for a
-    clip and robot with different numbers of hands, naming what to use instead."""
-    from h2r.robots.bimanual import bimanual_names, is_bimanual, load_bimanual
+    """The clip's hand that the one-arm ``robot`` follows (``--hand`` picks one of two); a one-line error for a
+    clip and robot with different numbers of hands (``h2r.pipeline.hands_for_robot``), and for two arms, which
+    only ``h2r convert`` retargets."""
+    from h2r.pipeline import hands_for_robot, load_any_robot
 
-    if is_bimanual(robot):
-        if not clip.is_bimanual:
-            arm = load_bimanual(robot).arms[clip.side].name
-            raise H2RError(f"{source}: a one-hand clip ({clip.side}), but {robot} has two arms; use --robot {arm} "
-                           "for one hand, or a two-hand clip")
-        raise H2RError(f"{source}: two-arm retargeting is not in `h2r retarget` yet (retarget.bimanual solves it); "
-                       f"pass --hand right or --hand left with a one-arm robot")
-    if hand is not None:
-        return clip.one_hand(hand)
+    clip = hands_for_robot(clip, load_any_robot(robot), hand, source)
     if clip.is_bimanual:
-        raise H2RError(f"{source}: a two-hand clip, but {robot} has one arm; pass --hand right or --hand left to "
-                       f"follow one hand, or a two-arm robot ({', '.join(bimanual_names())})")
+        raise H2RError(f"{source}: two-arm retargeting is not in `h2r retarget` yet; use `h2r convert {source} "
+                       f"--robot {robot}`, or pass --hand right or --hand left with a one-arm robot")
     return clip
 
 
