@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from h2r.errors import H2RError
-from h2r.formats.trajectory import Trajectory, report_path
-from h2r.io import load_npz, save_json, save_npz
+from h2r.formats.trajectory import Trajectory, write_trajectory_file
+from h2r.io import load_npz
 
 SIDES = ("right", "left")
 KEYS = ("q", "joint_names", "fps", "robot", "T_cam_base", "T_cam_base_left", "arm_robots")
@@ -56,12 +56,12 @@ class BimanualTrajectory:
 def save_bimanual_trajectory(path: str | os.PathLike, trajectory: BimanualTrajectory, report: dict | None = None,
                              report_file: str | os.PathLike | None = None) -> None:
     """Write the pair's trajectory atomically, and the report (if any) to ``report_file`` or beside it."""
-    save_npz(path, {"q": trajectory.q, "joint_names": np.array(trajectory.joint_names, dtype=str),
-                    "fps": np.float64(trajectory.fps), "robot": np.array(trajectory.robot),
-                    "T_cam_base": trajectory.right.T_cam_base, "T_cam_base_left": trajectory.left.T_cam_base,
-                    "arm_robots": np.array([trajectory.right.robot, trajectory.left.robot])})
-    if report is not None:
-        save_json(report_file or report_path(path), report)
+    write_trajectory_file(path, {"q": trajectory.q, "joint_names": np.array(trajectory.joint_names, dtype=str),
+                                 "fps": np.float64(trajectory.fps), "robot": np.array(trajectory.robot),
+                                 "T_cam_base": trajectory.right.T_cam_base,
+                                 "T_cam_base_left": trajectory.left.T_cam_base,
+                                 "arm_robots": np.array([trajectory.right.robot, trajectory.left.robot])},
+                          report, report_file)
 
 
 def load_bimanual_trajectory(path: str | os.PathLike) -> BimanualTrajectory:

@@ -58,9 +58,15 @@ def report_path(trajectory_path: str | os.PathLike) -> Path:
 def save_trajectory(path: str | os.PathLike, trajectory: Trajectory, report: dict | None = None,
                     report_file: str | os.PathLike | None = None) -> None:
     """Write the trajectory atomically, and the report (if any) to ``report_file`` or beside it."""
-    save_npz(path, {"q": trajectory.q, "joint_names": np.array(trajectory.joint_names, dtype=str),
-                    "fps": np.float64(trajectory.fps), "robot": np.array(trajectory.robot),
-                    "T_cam_base": trajectory.T_cam_base})
+    write_trajectory_file(path, {"q": trajectory.q, "joint_names": np.array(trajectory.joint_names, dtype=str),
+                                 "fps": np.float64(trajectory.fps), "robot": np.array(trajectory.robot),
+                                 "T_cam_base": trajectory.T_cam_base}, report, report_file)
+
+
+def write_trajectory_file(path: str | os.PathLike, arrays: dict[str, np.ndarray], report: dict | None = None,
+                          report_file: str | os.PathLike | None = None) -> None:
+    """Write ``arrays`` atomically to ``path``, and the report (if any) to ``report_file`` or beside it."""
+    save_npz(path, arrays)
     if report is not None:
         save_json(report_file or report_path(path), report)
 
