@@ -16,6 +16,10 @@ robot pixels grown by 2 px excluded), undefined (null, left out of the means) on
 mean over clips of the per-clip values with a 95 % bootstrap interval that resamples clips, and the paired
 model-minus-baseline differences likewise. ``grasp_replay`` replays each trajectory in physics
 (``h2r.sim.grasp_replay``); clips in which the hand moves no object are left out of its success rate.
+
+A two-arm robot (``--robot bimanual_panda_inspire``) scores two-hand clips (``h2r humansim --tasks bimanual_lift``)
+the same way: both arms retargeted, rendered and put in the ground truth; the retargeting figures per arm; no grasp
+replay (success None, with the reason, `h2r.sim.grasp_replay.NOT_FOR_TWO_ARMS`).
 """
 
 from __future__ import annotations
@@ -35,7 +39,8 @@ import numpy as np
 from h2r.errors import H2RError
 from h2r.formats.scene_truth import load_scene_truth
 from h2r.provenance import provenance
-from h2r.robots import DEFAULT_ROBOT, load_robot
+from h2r.robots import DEFAULT_ROBOT
+from h2r.sim.grasp_replay import NO_MOVED_OBJECTS
 from h2r.sim.ground_truth import GroundTruth
 
 BLUR_PX = (0.5, 1.0, 2.0, 3.0, 4.0)  # standard deviations of the blurred-static control
@@ -81,13 +86,14 @@ def clip_paths(folders: list[str | os.PathLike], limit: int | None = None) -> li
 
 
 def check_inputs(folders: list[str | os.PathLike], cfg: ScoreConfig, limit: int | None = None) -> list[Path]:
-    """Every check before any work: the clips (readable, with scene truth and RGB, one size), robot, model."""
-    from h2r.pipeline import load_input
+    """Every check before any work: the clips (readable, with scene truth and RGB, one size, as many hands as the
+    robot has arms), robot, model."""
+    from h2r.pipeline import hands_for_robot, load_any_robot, load_input
     from worldmodel.checkpoint import read_meta
 
     if limit is not None and limit < 1:
         raise H2RError(f"--limit must be at least 1, got {limit}")
-    load_robot(cfg.robot)
+    robot = load_any_robot(cfg.robot)
     if cfg.model is not None:
         read_meta(cfg.model)
     paths = clip_paths(folders, limit)
@@ -95,6 +101,7 @@ def check_inputs(folders: list[str | os.PathLike], cfg: ScoreConfig, limit: int 
     for path in paths:
         _, clip = load_input(path)
         load_scene_truth(path, clip)
+        hands_for_robot(clip, robot, source=path)
         if clip.rgb is None:
             raise H2RError(f"{path}: the clip has no rgb frames to score against")
         sizes.setdefault(clip.image_size, path)
@@ -153,8 +160,7 @@ def score_clip(path: str | os.PathLike, cfg: ScoreConfig) -> ClipScore:
         "clip": str(path), "task": truth.task, "frames": clip.num_frames,
         "moved_objects": [n for n, m in zip(truth.object_names, truth.moved) if m],
         "object_px": int(object_px.sum()), "robot_px": int(gt.robot_mask.sum()),
-        "retarget": {**{k: retarget_report[k]["mean"] for k in ("wrist_pos_err_mm", "fingertip_err_mm")
-                        if k in retarget_report}, "grasp": retarget_report["grasp"]["why"]},
+        "retarget": retarget_record(retarget_report),
         "methods": {name: video_scores(video, gt, object_px) for name, video in videos.items()},
         "blur": {f"{s:g}": video_scores(blurred(bundle.static_rgb, s), gt, object_px) for s in BLUR_PX},
         "grasp_replay": replay.to_json(), "seconds": round(time.perf_counter() - start, 2)}
@@ -162,6 +168,15 @@ def score_clip(path: str | os.PathLike, cfg: ScoreConfig) -> ClipScore:
              **{name: np.broadcast_to(v, gt.rgb.shape)[frames] for name, v in videos.items()},
              "static frames": static_frames}
     return ClipScore(record, strip)
+
+
+def retarget_record(report: dict[str, Any]) -> dict[str, Any]:
+    """The retargeting figures a clip's record keeps: mean wrist and fingertip errors (per arm for two arms,
+    ``right/...``, ``left/...``) and why the grasp terms were on or off."""
+    keys = ("wrist_pos_err_mm", "fingertip_err_mm")
+    arms = {f"{side}/": report[side] for side in ("right", "left") if side in report.get("arms", {})} or {"": report}
+    return {f"{prefix}{k}": arm[k]["mean"] for prefix, arm in arms.items() for k in keys if k in arm} | {
+        "grasp": report["grasp"]["why"]}
 
 
 def bootstrap_ci(values: np.ndarray, draws: int = BOOTSTRAP_DRAWS, seed: int = 0) -> tuple[float, float]:
@@ -214,8 +229,10 @@ def summarise(records: list[dict]) -> dict[str, Any]:
     replays = [r["grasp_replay"] for r in records]
     judged = [r for r in replays if r["success"] is not None]
     errors = np.array([e for r in judged for e in r["final_err_m"].values()])
+    unjudged = [r["why"] for r in replays if r["success"] is None and r["why"] != NO_MOVED_OBJECTS]
     grasp = {"success_rate": float(np.mean([r["success"] for r in judged])) if judged else math.nan,
-             "clips": len(judged), "clips_without_moved_objects": len(replays) - len(judged),
+             "clips": len(judged), "clips_without_moved_objects": sum(r["why"] == NO_MOVED_OBJECTS for r in replays),
+             "clips_not_replayed": len(unjudged), "why_not_replayed": sorted(set(unjudged)),
              "object_final_err_m": {"mean": float(errors.mean()) if len(errors) else math.nan,
                                     "p95": float(np.quantile(errors, 0.95)) if len(errors) else math.nan},
              "grasp_terms_on_clips": sum(r["retarget"]["grasp"].startswith("on") for r in records),

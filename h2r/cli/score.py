@@ -17,7 +17,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="For each clip of DIR (made by `h2r humansim`): retarget and render it as `h2r convert` does, "
                     "render its ground truth (the robot doing exactly what the hand did, in the clip's scene), score "
                     "the model, static, composite, blur and overlay videos (PSNR, SSIM, moving-object and robot "
-                    "PSNR) and replay the grasp in physics. Writes RESULTS.json (per clip and summary).")
+                    "PSNR) and replay the grasp in physics (one-arm robots). A two-arm robot (e.g. bimanual_panda_inspire) "
+                    "scores two-hand clips (`h2r humansim --tasks bimanual_lift`). Writes RESULTS.json (per clip and "
+                    "summary).")
     p.add_argument("folders", nargs="+", metavar="DIR", help="folder(s) of simulated human clips (.npz)")
     p.add_argument("--robot", default=DEFAULT_ROBOT,
                    help="robot name (see `h2r robots`) or robot .yaml file (default %(default)s)")
@@ -71,6 +73,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"  grasp replay: success {_text(replay['success_rate'])} over {replay['clips']} clips "
           f"({replay['clips_without_moved_objects']} without moved objects left out; grasp terms on "
           f"{replay['grasp_terms_on_clips']} of {len(paths)} clips)")
+    if replay["clips_not_replayed"]:
+        print(f"  grasp replay: {replay['clips_not_replayed']} clips {'; '.join(replay['why_not_replayed'])}")
     return 0
 
 

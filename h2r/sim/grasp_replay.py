@@ -8,6 +8,8 @@ linearly from ``q[t]`` to ``q[t+1]``, one physics step at a time (a joint contro
 a staircase of 16 fps set-points would jerk the arm and lag it by a frame); after the last frame the last target is held for ``SETTLE_S`` more, so that an object the
 grasp no longer holds has fallen. The clip succeeds when every object the hand moved
 (``SceneTruth.moved``) then lies within ``SUCCESS_RADIUS_M`` of its last pose in the clip.
+
+A two-arm trajectory is not replayed (its retargeting has no grasp terms): its success is None and ``why`` says so.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import mujoco
 import numpy as np
 
 from h2r.errors import H2RError
+from h2r.formats.bimanual_trajectory import BimanualTrajectory
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.scene_truth import SceneTruth
 from h2r.formats.trajectory import Trajectory
@@ -28,6 +31,8 @@ from h2r.sim.ground_truth import base_in_world, object_qpos_adr, scene_with_robo
 from h2r.sim.scene import ROBOT_PREFIX, SCENE_PREFIX, exclude_base_from_table, set_object_poses
 
 SUCCESS_RADIUS_M = 0.03
+NOT_FOR_TWO_ARMS = "not replayed: grasp replay is for one arm (two-arm retargeting has no grasp terms yet)"
+NO_MOVED_OBJECTS = "not judged: the hand moves no object in this clip"
 
 
 @dataclass(frozen=True)
@@ -36,16 +41,21 @@ class ReplayResult:
 
     moved: tuple[str, ...]  # the objects the hand moved
     final_err_m: tuple[float, ...]  # per moved object: its end position's distance from its last clip position
-    success: bool | None  # every moved object within SUCCESS_RADIUS_M; None when the hand moved none
+    success: bool | None  # every moved object within SUCCESS_RADIUS_M; None when not judged (``why``)
+    why: str | None = None  # why success is None (NO_MOVED_OBJECTS, NOT_FOR_TWO_ARMS)
 
     def to_json(self) -> dict:
         return {"success": self.success, "moved": list(self.moved),
-                "final_err_m": dict(zip(self.moved, self.final_err_m))}
+                "final_err_m": dict(zip(self.moved, self.final_err_m)), "why": self.why}
 
 
-def replay_grasp(clip: HandClip, truth: SceneTruth, trajectory: Trajectory, robot: Robot | None = None
-                 ) -> ReplayResult:
-    """Replay ``trajectory`` in the clip's scene with physics and compare the moved objects' end positions."""
+def replay_grasp(clip: HandClip, truth: SceneTruth, trajectory: Trajectory | BimanualTrajectory,
+                 robot: Robot | None = None) -> ReplayResult:
+    """Replay ``trajectory`` in the clip's scene with physics and compare the moved objects' end positions (a
+    two-arm trajectory: not replayed, success None)."""
+    if isinstance(trajectory, BimanualTrajectory):
+        return ReplayResult(moved=tuple(n for n, m in zip(truth.object_names, truth.moved) if m), final_err_m=(),
+                            success=None, why=NOT_FOR_TWO_ARMS)
     robot = robot or load_robot(trajectory.robot)
     if len(trajectory.q) != truth.num_frames:
         raise H2RError(f"trajectory has {len(trajectory.q)} frames but the scene truth {truth.num_frames}; "
@@ -72,4 +82,5 @@ def replay_grasp(clip: HandClip, truth: SceneTruth, trajectory: Trajectory, robo
     end_m = np.array([data.xpos[model.body(SCENE_PREFIX + truth.object_names[k]).id] for k in moved]).reshape(-1, 3)
     err_m = np.linalg.norm(end_m - truth.T_world_object[-1, moved, :3, 3], axis=-1)
     return ReplayResult(moved=tuple(truth.object_names[k] for k in moved), final_err_m=tuple(map(float, err_m)),
-                        success=bool((err_m <= SUCCESS_RADIUS_M).all()) if len(moved) else None)
+                        success=bool((err_m <= SUCCESS_RADIUS_M).all()) if len(moved) else None,
+                        why=None if len(moved) else NO_MOVED_OBJECTS)

@@ -4,6 +4,9 @@ The clip's ``scene_xml`` gets the robot attached at ``T_world_base = clip.T_worl
 retargeted trajectory's base, which stays put in the world when the camera moves). Per frame the objects are
 put at ``T_world_object[t]``, the robot at ``q[t]`` and the camera at ``clip.T_world_cam[t]`` with the clip's
 intrinsics; the world is only posed (``mj_forward``), never stepped: the robot doing exactly what the hand did.
+
+A two-arm trajectory (`h2r.formats.bimanual_trajectory`) attaches both arms, each at its own base (names prefixed
+``robot/right/`` and ``robot/left/``); the robot mask covers both, the fingertips are the right arm's then the left's.
 """
 
 from __future__ import annotations
@@ -15,17 +18,19 @@ import mujoco
 import numpy as np
 
 from h2r.errors import H2RError
+from h2r.formats.bimanual_trajectory import BimanualTrajectory
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.scene_truth import SceneTruth
 from h2r.formats.trajectory import Trajectory
 from h2r.robots import Robot, load_robot
+from h2r.robots.bimanual import BimanualRobot, load_bimanual
 from h2r.sim.binding import RobotBinding
 from h2r.sim.camera import SceneCameras
 from h2r.sim.scene import ROBOT_PREFIX, SCENE_PREFIX, attach_robot, robot_geom_ids, set_object_poses
 
 PRINCIPAL_TOLERANCE_PX = 0.01  # a MuJoCo camera's principal point is the image centre
 
-
+ArmInScene = tuple[str, Robot, Trajectory]  # (MuJoCo name prefix, the arm, its trajectory)
 
 @dataclass(frozen=True, eq=False)
 class GroundTruth:
@@ -42,14 +47,36 @@ def base_in_world(clip: HandClip, trajectory: Trajectory) -> np.ndarray:
     return clip.T_world_cam[0] @ np.asarray(trajectory.T_cam_base, dtype=np.float64)
 
 
+def scene_arms(trajectory: Trajectory | BimanualTrajectory, robot: Robot | BimanualRobot | None = None
+               ) -> list[ArmInScene]:
+    """Each arm of ``trajectory`` as the ground-truth scene holds it: one arm under ``robot/``, two under
+    ``robot/right/`` and ``robot/left/``; ``robot`` is the trajectory's robot when the caller has it."""
+    if isinstance(trajectory, BimanualTrajectory):
+        pair = robot or load_bimanual(trajectory.robot)
+        return [(f"{ROBOT_PREFIX}{side}/", pair.arms[side], arm) for side, arm in trajectory.arms.items()]
+    return [(ROBOT_PREFIX, robot or load_robot(trajectory.robot), trajectory)]
+
+
 def scene_with_robot(scene_xml: str, robot: Robot, T_world_base: np.ndarray) -> mujoco.MjSpec:
     """The clip's scene (``scene_xml``) with ``robot`` attached at ``T_world_base`` (names prefixed ``robot/``)."""
+    return scene_with_arms(scene_xml, [(ROBOT_PREFIX, robot, T_world_base)])
+
+
+def scene_with_arms(scene_xml: str, arms: list[tuple[str, Robot, np.ndarray]]) -> mujoco.MjSpec:
+    """The clip's scene with each ``(prefix, robot, T_world_base)`` of ``arms`` attached at its base, its names
+    prefixed ``prefix`` (``robot/...``)."""
     try:
         spec = mujoco.MjSpec.from_string(scene_xml)
     except ValueError as exc:
         raise H2RError(f"the clip's scene_xml does not parse ({exc}); regenerate the clip with `h2r humansim`") \
             from None
-    attach_robot(spec, robot.mujoco_spec(), T_world_base)
+    for prefix, robot, T_world_base in arms:
+        robot_spec = robot.mujoco_spec()
+        if prefix != ROBOT_PREFIX:  # robot/<side>/...: the arm inside a spec of its own, attached as the robot
+            arm_spec, robot_spec = robot_spec, mujoco.MjSpec()
+            robot_spec.option.integrator = arm_spec.option.integrator
+            robot_spec.attach(arm_spec, prefix=prefix[len(ROBOT_PREFIX):], frame=robot_spec.worldbody.add_frame())
+        attach_robot(spec, robot_spec, T_world_base)
     return spec
 
 
@@ -81,35 +108,38 @@ def scene_camera(model: mujoco.MjModel) -> str:
     return scene[0]
 
 
-def render_ground_truth(clip: HandClip, truth: SceneTruth, trajectory: Trajectory,
-                        robot: Robot | None = None) -> GroundTruth:
-    """The clip's scene with the robot at ``trajectory.q`` and the objects at their clip poses, per frame."""
-    robot = robot or load_robot(trajectory.robot)
+def render_ground_truth(clip: HandClip, truth: SceneTruth, trajectory: Trajectory | BimanualTrajectory,
+                        robot: Robot | BimanualRobot | None = None) -> GroundTruth:
+    """The clip's scene with the robot (one arm or two) at ``trajectory.q`` and the objects at their clip poses,
+    per frame."""
+    arms = scene_arms(trajectory, robot)
     if not (len(trajectory.q) == clip.num_frames == truth.num_frames):
         raise H2RError(f"trajectory ({len(trajectory.q)}), clip ({clip.num_frames}) and scene truth "
                        f"({truth.num_frames}) frame counts differ; retarget this clip")
     H, W = clip.image_size
-    spec = scene_with_robot(truth.scene_xml, robot, base_in_world(clip, trajectory))
+    spec = scene_with_arms(truth.scene_xml, [(prefix, arm, base_in_world(clip, arm_trajectory))
+                                             for prefix, arm, arm_trajectory in arms])
     spec.visual.global_.offheight, spec.visual.global_.offwidth = max(H, 64), max(W, 64)
     model = spec.compile()
     camera = scene_camera(model)
     model.cam_fovy[model.camera(camera).id] = _camera_fovy_deg(clip.K, H, W)
     data = mujoco.MjData(model)
-    robot_io = RobotBinding(model, robot, ROBOT_PREFIX)
+    arm_io = [(RobotBinding(model, arm, prefix), arm_trajectory.q) for prefix, arm, arm_trajectory in arms]
     qpos_adr = object_qpos_adr(model, truth.object_names)
     robot_geoms = robot_geom_ids(model)
     object_bodies = np.array([model.body(SCENE_PREFIX + n).id for n in truth.object_names], dtype=int)
     geom_object = np.full(model.ngeom + 1, -1)  # geom id (-1: none, last entry) -> object index, -1 for others
     geom_object[:-1] = [int(np.flatnonzero(object_bodies == b)[0]) if b in object_bodies else -1
                         for b in model.geom_bodyid]
-    tip_sites = [model.site(ROBOT_PREFIX + f).id for f in robot.fingertip_frames]
+    tip_sites = [model.site(prefix + f).id for prefix, arm, _ in arms for f in arm.fingertip_frames]
     cams = SceneCameras(model, [camera], H, W)
     rgb, robot_mask, object_masks, tips = [], [], [], []
     try:
         for t in range(clip.num_frames):
             data.qpos[:] = model.qpos0
             set_object_poses(data, qpos_adr, truth.T_world_object[t])
-            robot_io.set_state(data, trajectory.q[t])
+            for robot_io, q in arm_io:
+                robot_io.set_state(data, q[t])
             mujoco.mj_forward(model, data)
             T_world_cam = clip.T_world_cam[t]
             rgb.append(cams.rgb(data, 0, T_world_cam))

@@ -10,7 +10,7 @@ from conftest import LIFT_M, simulated_clip
 
 from h2r.pipeline import ConvertConfig, retarget_stage
 from h2r.robots import load_robot
-from h2r.sim.grasp_replay import SUCCESS_RADIUS_M, replay_grasp
+from h2r.sim.grasp_replay import NO_MOVED_OBJECTS, SUCCESS_RADIUS_M, replay_grasp
 from h2r.sim.ground_truth import base_in_world
 
 
@@ -68,4 +68,4 @@ def test_a_clip_without_moved_objects_has_no_verdict(lifted):
     still = dataclasses.replace(truth, T_world_object=np.repeat(truth.T_world_object[:1], truth.num_frames, axis=0))
     result = replay_grasp(clip, still, trajectory)
     assert result.moved == () and result.success is None
-    assert result.to_json() == {"success": None, "moved": [], "final_err_m": {}}
+    assert result.to_json() == {"success": None, "moved": [], "final_err_m": {}, "why": NO_MOVED_OBJECTS}
