@@ -234,6 +234,7 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
             bundle = load_streams(tmp / STREAMS)  # the world model samples the whole clip at once
             video, generation = timed("generate", generate_stage, bundle, trajectory, clip, model_path, cfg.steps,
                                       cfg.seed, sampler, robot)
+            warnings += generation["warnings"]
             write_mp4(tmp / ROBOT_VIDEO, display_size(video), trajectory.fps)
             panels = [np.asarray(clip.rgb), bundle.robot_rgb, composite_video(bundle), video]
             write_mp4(tmp / PREVIEW, preview_frames(panels), trajectory.fps)

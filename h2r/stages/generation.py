@@ -44,8 +44,14 @@ def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | BimanualTraje
                        "needs a rendering-only model (mesh_depth, as checkpoints/default) or --no-generate")
     T_world_cam = clip.T_world_cam if clip is not None and bundle.meta.get("camera") == "moving" else None
     conditions, state = bundle_conditions(bundle, model_cfg.height, model_cfg.width, trajectory, T_world_cam, robot)
+    warnings = []
+    if "scene_depth" in get_layout(model_cfg.layout).required and "scene_depth" not in conditions:
+        conditions["scene_depth"] = np.zeros_like(conditions["static_rgb"])  # depth code 0: unknown everywhere
+        warnings.append(f"no scene depth (a video without --depth): the model ({model_cfg.layout!r} layout) was given "
+                        "an all-unknown scene depth, which it never saw in training; give --depth for a better video")
     sampled = (sampler or local_sampler(model_path))(conditions, state if uses_state else None, steps, seed)
     resized = resize_frames(sampled.video, *bundle.robot_rgb.shape[1:3], mode="cubic")
     info = {"model": str(model_path), "layout": model_cfg.layout, "native_size": [model_cfg.height, model_cfg.width],
-            "steps": sampled.steps, "seed": seed, "train_step": meta.get("step"), "served": sampled.served}
+            "steps": sampled.steps, "seed": seed, "train_step": meta.get("step"), "served": sampled.served,
+            "warnings": warnings}
     return resized, info

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import numpy as np
@@ -53,3 +54,19 @@ def test_the_trajectory_is_found_beside_the_streams_or_where_render_recorded_it(
     (tmp_path / "run" / "trajectory.npz").write_bytes(b"")
     assert trajectory_path(str(tmp_path / "run" / "streams"), bundle) == tmp_path / "run" / "trajectory.npz"
     assert trajectory_path(str(tmp_path / "alone"), SimpleNamespace(meta={})) is None
+
+
+def test_a_clip_without_depth_still_gets_a_robot_video_and_a_warning(short_clip, random_checkpoint, tmp_path):
+    """A video has no depth: the mesh_depth model gets an all-unknown scene depth, and the report says so."""
+    with np.load(short_clip, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files if k != "depth_mm"}
+    no_depth = tmp_path / "no_depth.npz"
+    np.savez(no_depth, **arrays)
+    out = tmp_path / "out"
+    assert main(["convert", str(no_depth), "-o", str(out), "--model", str(random_checkpoint), *SAMPLING]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert (out / "robot_video.mp4").is_file()
+    assert any("no scene depth" in w for w in report["warnings"]) and report["generate"]["warnings"]
+    with_depth = tmp_path / "with_depth"
+    assert main(["convert", str(short_clip), "-o", str(with_depth), "--model", str(random_checkpoint), *SAMPLING]) == 0
+    assert json.loads((with_depth / "report.json").read_text())["generate"]["warnings"] == []
