@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from h2r.conventions import FRAMES, HEIGHT, WIDTH
 from h2r.errors import H2RError
 from h2r.formats.scene_truth import SceneTruth
 from h2r.images import resize_frames
@@ -43,9 +44,9 @@ class PrepareConfig:
     """Clip length and size, the robot signal to render, the held-out share (by episode), the fixed cameras'
     static context (one of ``STATIC_CONTEXTS``)."""
 
-    frames: int = 81
-    height: int = 480
-    width: int = 832
+    frames: int = FRAMES
+    height: int = HEIGHT
+    width: int = WIDTH
     signal: str = "nominal"
     heldout_fraction: float = 0.1
     static: str = "first_frame"

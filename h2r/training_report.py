@@ -12,6 +12,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from h2r.conventions import FPS
 from h2r.formats.video import write_mp4
 from h2r.io import atomic_file
 from h2r.provenance import code_version
@@ -28,7 +29,7 @@ def record_command(run_dir: str | os.PathLike) -> None:
 
 
 def write_sample(run_dir: str | os.PathLike, step: int, generated: np.ndarray, target: np.ndarray,
-                 fps: float = 16.0) -> Path:
+                 fps: float = FPS) -> Path:
     """``samples/step_<N>.mp4``: generated | target side by side, upscaled 4x for viewing."""
     pair = np.concatenate([generated, target], axis=2)  # (T, H, 2W, 3)
     big = [cv2.resize(f, (f.shape[1] * 4, f.shape[0] * 4), interpolation=cv2.INTER_NEAREST) for f in pair]

@@ -28,6 +28,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from h2r.conventions import FPS
 from h2r.sim.binding import RobotBinding, substeps
 from h2r.sim.camera import SceneCameras, intrinsics
 from h2r.sim.scene import (
@@ -51,7 +52,7 @@ class EpisodeConfig:
     """Episode length, rate, image size, the tasks drawn from (odds ``TASK_WEIGHTS``), the randomisation ranges
     and whether grasps may weld (module docstring)."""
 
-    fps: float = 16.0
+    fps: float = FPS
     n_frames: int = 96
     height: int = 64
     width: int = 112

@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from h2r.conventions import FPS, FRAMES
 from h2r.errors import H2RError
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.scene_truth import SceneTruth, save_simulated_clip
@@ -66,8 +67,8 @@ class HumanSimConfig:
 
     height: int = 240
     width: int = 416
-    n_frames: int = 81
-    fps: float = 16.0
+    n_frames: int = FRAMES
+    fps: float = FPS
     tasks: tuple[str, ...] = TASKS  # any of ALL_TASKS
     scene: SceneConfig = field(default_factory=lambda: SceneConfig(shapes=SHAPES, camera_azimuth=(-1.2, 1.2)))
     left_hand: float = 0.5  # probability of a left hand
