@@ -34,7 +34,7 @@ from h2r import __version__
 from h2r.conventions import DEFAULT_ROBOT
 from h2r.errors import H2RError
 from h2r.formats.bimanual_trajectory import BimanualTrajectory, save_bimanual_trajectory
-from h2r.formats.hand_clip import HandClip, require_scene_images
+from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsWriter, load_streams
 from h2r.formats.trajectory import save_trajectory
 from h2r.formats.video import Mp4Writer, even_size, write_mp4
@@ -47,6 +47,7 @@ from h2r.sampler import Sampler
 from h2r.stages.conditions import AnyRobot, AnyTrajectory, BundleRenderer, composite_video
 from h2r.stages.generation import generate_stage
 from h2r.stages.nominalization import nominalize_stage
+from h2r.stages.static_context import require_scene_images
 
 DEFAULT_MODEL_DIR = Path(__file__).resolve().parents[1] / "checkpoints" / "default"
 PREVIEW_PANEL_HEIGHT = 240  # [px] height of each panel of preview.mp4

@@ -253,19 +253,6 @@ def check_hand_geometry(clip: HandClip, source: str = "") -> None:
                        "90 x 40 mm): keypoints collapsed or fingers at the wrist; fix them or mark those frames NaN")
 
 
-def require_scene_images(clip: HandClip) -> None:
-    """Refuse, before any work, a clip that `h2r convert` cannot render a scene for: no rgb frames (a
-    keypoints-only clip), or a moving camera without depth."""
-    from h2r.stages.static_context import is_moving
-
-    if clip.rgb is None:
-        raise H2RError("the clip has no rgb frames, which the static scene context is made from; use a clip with "
-                       "rgb (and ideally depth), or `h2r retarget` for the joints alone")
-    if clip.depth is None and is_moving(clip.T_world_cam):
-        raise H2RError("a moving-camera clip needs depth for TSDF fusion of the static scene; "
-                       "add depth (metres) to the clip")
-
-
 def _fps(fps: Any) -> float:
     fps = float(fps)
     if not np.isfinite(fps) or fps <= 0:

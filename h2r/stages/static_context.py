@@ -48,6 +48,17 @@ def is_moving(T_world_cam: np.ndarray) -> bool:
     return bool(np.abs(delta[:, :3, :3] - np.eye(3)).max() > 1e-3 or np.abs(delta[:, :3, 3]).max() > MOVING_TOLERANCE_M)
 
 
+def require_scene_images(clip: HandClip) -> None:
+    """Refuse, before any work, a clip that `h2r convert` cannot render a scene for: no rgb frames (a
+    keypoints-only clip), or a moving camera without depth."""
+    if clip.rgb is None:
+        raise H2RError("the clip has no rgb frames, which the static scene context is made from; use a clip with "
+                       "rgb (and ideally depth), or `h2r retarget` for the joints alone")
+    if clip.depth is None and is_moving(clip.T_world_cam):
+        raise H2RError("a moving-camera clip needs depth for TSDF fusion of the static scene; "
+                       "add depth (metres) to the clip")
+
+
 def chunks(num_frames: int, chunk_frames: int = CHUNK_FRAMES) -> list[slice]:
     """Consecutive frame ranges of at most ``chunk_frames`` covering ``num_frames``."""
     return [slice(start, min(start + chunk_frames, num_frames)) for start in range(0, num_frames, chunk_frames)]

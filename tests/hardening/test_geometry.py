@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from h2r.errors import H2RError
-from h2r.formats.hand_clip import HandClip, check_hand_geometry, load_hand_clip, require_scene_images
+from h2r.formats.hand_clip import HandClip, check_hand_geometry, load_hand_clip
+from h2r.stages.static_context import require_scene_images
 
 EXAMPLE = load_hand_clip(Path(__file__).resolve().parents[2] / "examples" / "hand_clip.npz")
 
