@@ -61,7 +61,9 @@ class MujocoBaseline:
         spec = mujoco.MjSpec()
         for k, (robot, T_world_base) in enumerate(arms):
             frame = spec.worldbody.add_frame(pos=T_world_base[:3, 3], quat=_quat(T_world_base[:3, :3]))
-            spec.attach(robot.mujoco_spec(collisions=False), prefix=f"arm{k}/", frame=frame)
+            arm_spec = robot.mujoco_spec(collisions=False)
+            spec.option.integrator = arm_spec.option.integrator  # the same option both sides: no attach conflict
+            spec.attach(arm_spec, prefix=f"arm{k}/", frame=frame)
         spec.visual.global_.offwidth, spec.visual.global_.offheight = camera.width, camera.height
         R_mj = T_base_cam[:3, :3] @ np.diag([1.0, -1.0, -1.0])  # OpenCV (z forward, y down) → MuJoCo (−z, y up)
         fovy = np.degrees(2 * np.arctan(camera.height / (2 * camera.K[1, 1])))
