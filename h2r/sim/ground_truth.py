@@ -71,12 +71,7 @@ def scene_with_arms(scene_xml: str, arms: list[tuple[str, Robot, np.ndarray]]) -
         raise H2RError(f"the clip's scene_xml does not parse ({exc}); regenerate the clip with `h2r humansim`") \
             from None
     for prefix, robot, T_world_base in arms:
-        robot_spec = robot.mujoco_spec()
-        if prefix != ROBOT_PREFIX:  # robot/<side>/...: the arm inside a spec of its own, attached as the robot
-            arm_spec, robot_spec = robot_spec, mujoco.MjSpec()
-            robot_spec.option.integrator = arm_spec.option.integrator
-            robot_spec.attach(arm_spec, prefix=prefix[len(ROBOT_PREFIX):], frame=robot_spec.worldbody.add_frame())
-        attach_robot(spec, robot_spec, T_world_base)
+        attach_robot(spec, robot.mujoco_spec(), T_world_base, prefix)
     return spec
 
 

@@ -308,9 +308,10 @@ def build_world(layout: SceneLayout, robot_spec: mujoco.MjSpec | None, height: i
     return spec
 
 
-def attach_robot(spec: mujoco.MjSpec, robot_spec: mujoco.MjSpec, T_world_base: np.ndarray | None = None) -> None:
+def attach_robot(spec: mujoco.MjSpec, robot_spec: mujoco.MjSpec, T_world_base: np.ndarray | None = None,
+                 prefix: str = ROBOT_PREFIX) -> None:
     """Attach the robot with its base at ``T_world_base`` (4, 4) (default the world origin), names prefixed
-    ``robot/``, with its integrator."""
+    ``prefix`` (``robot/``, or ``robot/<side>/`` for one arm of two), with its integrator."""
     spec.option.integrator = robot_spec.option.integrator
     if T_world_base is None:
         frame = spec.worldbody.add_frame()
@@ -319,7 +320,7 @@ def attach_robot(spec: mujoco.MjSpec, robot_spec: mujoco.MjSpec, T_world_base: n
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, np.ascontiguousarray(T[:3, :3]).reshape(-1))
         frame = spec.worldbody.add_frame(pos=T[:3, 3].tolist(), quat=quat.tolist())
-    spec.attach(robot_spec, prefix=ROBOT_PREFIX, frame=frame)
+    spec.attach(robot_spec, prefix=prefix, frame=frame)
 
 
 def set_object_poses(data: mujoco.MjData, qpos_adr: list[int], T_world_object: np.ndarray) -> None:
