@@ -66,7 +66,9 @@ def run(args: argparse.Namespace) -> int:
     if trajectory is None:
         print(f"h2r generate: warning: no trajectory for {args.streams}: its stored robot streams are resized to "
               "the model's size (training renders them at it); give --trajectory", file=sys.stderr)
-    video, _ = generate_stage(bundle, trajectory, clip, args.model, args.steps, args.seed, sampler)
+    video, info = generate_stage(bundle, trajectory, clip, args.model, args.steps, args.seed, sampler)
+    for warning in info["warnings"]:
+        print(f"h2r generate: warning: {warning}", file=sys.stderr)
     frames = display_size(video)
     write_mp4(args.output, frames, trajectory.fps if trajectory else float(bundle.meta.get("fps", FPS)))
     print(f"wrote {len(frames)} frames at {frames.shape[1]}x{frames.shape[2]} to {args.output}")
