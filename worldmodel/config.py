@@ -146,6 +146,7 @@ class TrainConfig:
     sample_steps: int = 20
     seed: int = 0
     init_from: str = ""       # a checkpoint whose weights start the model (new parameters keep their initialisation)
+    train_only: tuple[str, ...] = ()  # names of the model's parts to train (e.g. carry_head), the rest frozen; (): all
     grad_checkpointing: bool = False
     bf16: bool = True          # autocast on GPU only
     fsdp: bool = False         # FSDP2 sharding under torchrun (big backbone)
@@ -315,7 +316,8 @@ def _default(f: dataclasses.Field) -> Any:
 
 
 def _check_type(owner: str, name: str, value: Any, default: Any) -> None:
-    """A field's value must have its default's type (ints may stand for floats; numbers finite)."""
+    """A field's value must have its default's type (ints may stand for floats; numbers finite; an empty tuple
+    stands for a tuple of names)."""
     def number(v: Any, integer: bool) -> bool:
         kinds = (int,) if integer else (int, float)
         return isinstance(v, kinds) and not isinstance(v, bool) and math.isfinite(v)
@@ -324,6 +326,8 @@ def _check_type(owner: str, name: str, value: Any, default: Any) -> None:
         ok = isinstance(value, bool)
     elif isinstance(default, (int, float)):
         ok = number(value, isinstance(default, int))
+    elif default == ():  # a list of names
+        ok = isinstance(value, tuple) and all(isinstance(v, str) for v in value)
     elif isinstance(default, tuple):
         ok = isinstance(value, tuple) and len(value) == len(default) and all(
             number(v, isinstance(d, int)) for v, d in zip(value, default))

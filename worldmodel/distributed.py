@@ -66,13 +66,17 @@ def barrier() -> None:
 
 def full_train_state(core: nn.Module, model: nn.Module, optimizer: torch.optim.Optimizer
                      ) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor], dict[str, Any]]:
-    """Unsharded trainable weights, optimizer tensors (``opt/<param>/<key>``) and optimizer metadata.
+    """Unsharded stored weights (`worldmodel.checkpoint.trained_names`: frozen ones too, unless the model names
+    what it trains), optimizer tensors (``opt/<param>/<key>``) and optimizer metadata.
 
     Every rank must call it (it gathers); the optimizer part is complete on rank 0 only.
     """
+    from worldmodel.checkpoint import trained_names
+
+    stored = trained_names(core)
     weights = {}
     for name, param in core.named_parameters():
-        if param.requires_grad:
+        if name in stored:
             full = param.full_tensor() if hasattr(param, "full_tensor") else param
             weights[name] = full.detach().cpu().contiguous()
     optim = get_optimizer_state_dict(core, optimizer, options=_FULL)

@@ -13,7 +13,7 @@ from worldmodel.data import pad_state, to_uint8, to_unit_range
 from worldmodel.errors import WorldModelError
 from worldmodel.flow import euler_sample, sampling_sigmas
 from worldmodel.layouts import check_streams
-from worldmodel.metrics import robot_mask
+from worldmodel.metrics import MOVING_THRESHOLD, robot_mask
 
 
 def default_steps(model: nn.Module) -> int:
@@ -51,8 +51,8 @@ def generate_batch(model: nn.Module, conditions: list[dict[str, np.ndarray]], st
 
     With a model whose config sets ``carry_scene`` (and a static context of one repeated frame), each window
     after the first takes as static context the last frame generated before it (its own first frame where
-    windows overlap: `worldmodel.config.static_at_window_start`), with the rendered robot's
-    pixels (dilated by ``CARRY_DILATE_PX``) from the static context before: an object moved stays moved."""
+    windows overlap: `worldmodel.config.static_at_window_start`) where it changed the static context before, and
+    that context on the rendered robot's pixels (`carried_scene`): an object moved stays moved."""
     seeds = seeds if seeds is not None else [0] * len(conditions)
     noise_scale = default_noise_scale(model) if noise_scale is None else noise_scale
     device = next(model.parameters()).device
@@ -88,12 +88,18 @@ def generate_batch(model: nn.Module, conditions: list[dict[str, np.ndarray]], st
 
 
 CARRY_DILATE_PX = 2  # the rendered robot's mask grows by this much before its pixels are left out of a carried scene
+CARRY_CHANGE_LEVELS = MOVING_THRESHOLD  # grey levels: a generated pixel nearer the context before is not carried
 
 
 def carried_scene(frame: np.ndarray, robot_rgb: np.ndarray, static: np.ndarray) -> np.ndarray:
-    """The static frame (H, W, 3) uint8 a window inherits: ``frame``, a generated frame, with the pixels of the
-    rendered robot ``robot_rgb`` (on black) dilated by ``CARRY_DILATE_PX`` taken from the previous ``static``."""
-    return np.where(robot_mask(robot_rgb[None], CARRY_DILATE_PX)[0][..., None], static, frame)
+    """The static frame (H, W, 3) uint8 a window inherits: ``frame``, a generated frame, where it changed the
+    previous ``static`` by more than ``CARRY_CHANGE_LEVELS`` in some channel (a moved object, what it uncovered),
+    ``static`` elsewhere and on the pixels of the rendered robot ``robot_rgb`` (on black) dilated by
+    ``CARRY_DILATE_PX``: a window's small departures from its context (a slight blur or fade) do not add up
+    from window to window."""
+    unchanged = np.abs(frame.astype(np.int16) - static).max(axis=-1) <= CARRY_CHANGE_LEVELS
+    keep = robot_mask(robot_rgb[None], CARRY_DILATE_PX)[0] | unchanged
+    return np.where(keep[..., None], static, frame)
 
 
 def _carries(model: nn.Module, static: np.ndarray) -> bool:

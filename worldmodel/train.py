@@ -194,6 +194,7 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
     core = build_model(model_cfg).to(device)
     if cfg.init_from and not resume:
         init_from_checkpoint(core, cfg.init_from)
+    freeze_all_but(core, cfg.train_only)
     core.grad_checkpointing = cfg.grad_checkpointing
     ema = EMA(core, cfg.ema_decay) if cfg.ema_decay > 0 else None
     if ema is not None and cfg.fsdp and world > 1:
@@ -244,6 +245,21 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
                   None if earlier_s is None else earlier_s + time.monotonic() - started)
     distributed.barrier()
     return out_dir / CHECKPOINT_DIR
+
+
+def freeze_all_but(model: nn.Module, parts: tuple[str, ...]) -> None:
+    """Freeze every parameter of ``model`` outside its submodules named ``parts`` (none frozen when empty)."""
+    if not parts:
+        return
+    names = dict(model.named_children())
+    unknown = [p for p in parts if p not in names or not any(True for _ in names[p].parameters())]
+    if unknown:
+        raise WorldModelError(f"train_only names {unknown}, not parts of this model with weights; valid: "
+                              f"{sorted(n for n, m in names.items() if any(True for _ in m.parameters()))}")
+    for name, child in names.items():
+        child.requires_grad_(name in parts)
+    for param in model.parameters(recurse=False):
+        param.requires_grad_(False)
 
 
 def init_from_checkpoint(model: nn.Module, path: str | os.PathLike) -> None:

@@ -14,7 +14,7 @@ from worldmodel.checkpoint import build_model, load_checkpoint, save_checkpoint
 from worldmodel.config import RunConfig, TrainConfig, UNetModelConfig, model_config_from_dict, to_dict
 from worldmodel.data import load_clip
 from worldmodel.errors import WorldModelError
-from worldmodel.sample import CARRY_DILATE_PX, default_steps, generate, window_starts
+from worldmodel.sample import CARRY_CHANGE_LEVELS, CARRY_DILATE_PX, default_steps, generate, window_starts
 from worldmodel.train import _crop_window, init_from_checkpoint, train
 from worldmodel.unet import CARRY_LOGIT, colour_transform, eef_carry_flow, relight, warp
 
@@ -153,7 +153,8 @@ def test_the_committed_unet_recipe_is_valid():
 def test_long_videos_carry_the_generated_scene_into_the_next_window():
     # untrained U-Nets whose head is set to "half the warped static frame, half white, no robot": each window
     # brightens its static context s to s / 2 + 127.5, so a second window that inherits the first one's output
-    # brightens it twice, except where the rendered robot (dilated) is: there it keeps the context before
+    # brightens it twice, except where the rendered robot (dilated) is or the first brightening changed a pixel by
+    # at most CARRY_CHANGE_LEVELS (bright pixels): there it keeps the context before
     def brightening_model(carry_scene: bool, carry_eef: bool = False):
         model = build_model(UNetModelConfig(frames=4, height=16, width=16, channels=(8, 8), carry_scene=carry_scene,
                                             carry_eef=carry_eef))
@@ -170,17 +171,26 @@ def test_long_videos_carry_the_generated_scene_into_the_next_window():
     twice = once / 2 + 127.5
     near_robot = np.zeros((16, 16), bool)
     near_robot[6 - CARRY_DILATE_PX:8 + CARRY_DILATE_PX, 6 - CARRY_DILATE_PX:8 + CARRY_DILATE_PX] = True
+    change = np.abs(once - static[0]).max(axis=-1)
+    near_robot |= change < CARRY_CHANGE_LEVELS - 1
+    carried = ~near_robot & (change > CARRY_CHANGE_LEVELS + 1)  # either rule, with a grey level of rounding
+    assert near_robot.sum() > 30 and carried.sum() > 30  # both kinds of pixel are present
     video = generate(brightening_model(True), conditions, steps=2, seed=0).astype(float)
     assert np.abs(video[:4] - once).max() <= 1.0  # the first window
-    assert np.abs(video[4:][:, ~near_robot] - twice[~near_robot]).max() <= 1.5  # the second: brightened twice
+    assert np.abs(video[4:][:, carried] - twice[carried]).max() <= 1.5  # the second: brightened twice
     assert np.abs(video[4:][:, near_robot] - once[near_robot]).max() <= 1.0
     without = generate(brightening_model(False), conditions, steps=2, seed=0).astype(float)
     assert np.abs(without - once).max() <= 1.0  # every window from the clip's own static context
     # windows overlapping by one frame (a carrying model: starts 0, 3, 4) inherit their own first frame
     overlapping = generate(brightening_model(True, carry_eef=True), conditions, steps=2, seed=0).astype(float)
     assert np.abs(overlapping[:4] - once).max() <= 1.0
-    assert np.abs(overlapping[4:7][:, ~near_robot] - twice[~near_robot]).max() <= 1.5
-    assert np.abs(overlapping[7][~near_robot] - (twice[~near_robot] / 2 + 127.5)).max() <= 2.0
+    assert np.abs(overlapping[4:7][:, carried] - twice[carried]).max() <= 1.5
+    change = np.abs(twice - once).max(axis=-1)  # the third window inherits from the second where it changed more
+    again = carried & (change > CARRY_CHANGE_LEVELS + 1)
+    assert again.sum() > 10
+    assert np.abs(overlapping[7][again] - (twice[again] / 2 + 127.5)).max() <= 2.0
+    kept = carried & (change < CARRY_CHANGE_LEVELS - 1)
+    assert np.abs(overlapping[7][kept] - twice[kept]).max() <= 2.0
 
 
 def _moving_eef_scene(frames: int, size: int = 24) -> tuple[torch.Tensor, torch.Tensor]:
@@ -237,6 +247,23 @@ def test_init_from_checkpoint_copies_every_stored_weight_and_refuses_other_width
     with pytest.raises(WorldModelError, match="do not fit"):
         init_from_checkpoint(build_model(UNetModelConfig(frames=4, height=16, width=16, channels=(8, 16))),
                              tmp_path / "ckpt")
+
+
+def test_train_only_changes_the_named_parts_and_refuses_others(tmp_path):
+    torch.set_num_threads(1)
+    clips = write_clips(tmp_path / "clips", FRAMES, HEIGHT, WIDTH, [PUSH_ROW], [2.0], object_row=PUSH_ROW)
+    model = UNetModelConfig(frames=FRAMES, height=HEIGHT, width=WIDTH, channels=(8, 8, 8), carry_eef=True)
+    save_checkpoint(tmp_path / "start", build_model(model), TrainConfig(), step=1, code_version="test")
+    cfg = TrainConfig(steps=3, batch_size=2, lr=1e-2, warmup_steps=0, ema_decay=0.0, carry_gate_weight=1.0,
+                      init_from=str(tmp_path / "start"), train_only=("carry_head",), eval_every=10**9,
+                      ckpt_every=10**9, sample_every=10**9)
+    train(RunConfig(model, cfg), clips, tmp_path / "run")
+    before = dict(load_checkpoint(tmp_path / "start").named_parameters())
+    after = dict(load_checkpoint(tmp_path / "run").named_parameters())
+    changed = {name for name, value in after.items() if not torch.equal(value, before[name])}
+    assert changed and all(name.startswith("carry_head.") for name in changed)
+    with pytest.raises(WorldModelError, match="valid: .*carry_head"):
+        train(RunConfig(model, TrainConfig(steps=1, train_only=("carry",))), clips, tmp_path / "run2")
 
 
 def test_a_carrying_model_needs_end_effector_depth_and_samples_overlapping_windows():
