@@ -12,8 +12,8 @@ it on one blank frame, a check of the set-up.
 Handedness: the legacy ``mp.solutions.hands.Hands`` "determines handedness assuming the input image is
 mirrored, i.e., taken with a front-facing/selfie camera" (its docstring, mediapipe/python/solutions/hands.py).
 Videos here are not mirrored, so the worker reads MediaPipe's "Left" as the subject's right hand and "Right"
-as the left; every side named here is the subject's own. `MediaPipeDetector.both_hands` runs the worker once
-per side (the worker reports one side per run).
+as the left; every side named here is the subject's own. The worker reports both hands from one pass over the
+frames, so `MediaPipeDetector.both_hands` runs it once.
 """
 
 from __future__ import annotations
@@ -60,25 +60,24 @@ class MediaPipeDetector:
         return cls(python=str(Path(python).expanduser()))
 
     def __call__(self, rgb: np.ndarray, side: str) -> HandLandmarks:
+        return self.both_hands(rgb)[side]
+
+    def both_hands(self, rgb: np.ndarray) -> dict[str, HandLandmarks]:
+        """``{side: landmarks}`` of the subject's right and left hands (NaN where unseen), from one worker run."""
         with tempfile.TemporaryDirectory(prefix="h2r-mediapipe-") as tmp:
             frames, result = Path(tmp) / "frames.npy", Path(tmp) / "landmarks.npz"
             np.save(frames, np.ascontiguousarray(rgb, dtype=np.uint8))
             try:
-                done = subprocess.run([self.python, str(WORKER), str(frames), str(result), side,
-                                       str(self.min_confidence)], capture_output=True, text=True, check=False,
-                                      timeout=self.timeout_s)
+                done = subprocess.run([self.python, str(WORKER), str(frames), str(result), str(self.min_confidence)],
+                                      capture_output=True, text=True, check=False, timeout=self.timeout_s)
             except (OSError, subprocess.TimeoutExpired) as exc:
                 raise H2RError(f"MediaPipe worker did not run ({exc}); {SETUP_HINT}") from None
             if done.returncode != 0:
                 last = (done.stderr.strip().splitlines() or ["no output"])[-1]
                 raise H2RError(f"MediaPipe worker failed: {last}")
             arrays = load_npz(result)
-        return HandLandmarks(uv=arrays["uv"], relative_m=arrays["relative_m"])
-
-    def both_hands(self, rgb: np.ndarray) -> dict[str, HandLandmarks]:
-        """``{side: landmarks}`` of the subject's right and left hands (NaN where unseen)."""
-        return {side: self(rgb, side) for side in SIDES}
-
+        return {side: HandLandmarks(uv=arrays[f"uv_{side}"], relative_m=arrays[f"relative_m_{side}"])
+                for side in SIDES}
 
 if __name__ == "__main__":
     try:

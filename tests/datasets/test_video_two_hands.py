@@ -4,6 +4,7 @@ the real worker with a stand-in ``mediapipe`` package; never the real model)."""
 
 from __future__ import annotations
 
+import subprocess
 import sys
 from pathlib import Path
 
@@ -157,7 +158,11 @@ def test_mediapipe_mirrored_labels_become_the_subjects_sides(tmp_path, monkeypat
             image[1], world[1] = np.nan, np.nan
         hands[label] = image, world
     install_fake_mediapipe(tmp_path, monkeypatch, hands)
+    runs = []
+    real_run = subprocess.run
+    monkeypatch.setattr(subprocess, "run", lambda *args, **kw: runs.append(args) or real_run(*args, **kw))
     clip = load_video(_video(tmp_path), MediaPipeDetector(python=sys.executable), K=K, lift=_lift())
+    assert len(runs) == 1  # one pass of the worker reports both hands
     assert clip.is_bimanual and clip.side == "right"
     np.testing.assert_allclose(clip.hands["right"], truth["right"], atol=1e-6)
     np.testing.assert_allclose(clip.hands["left"][[0, 2]], truth["left"][[0, 2]], atol=1e-6)
