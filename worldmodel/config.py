@@ -70,6 +70,8 @@ class UNetModelConfig:
     # a gated copy of the static frame moved with the rendered end effector (`worldmodel.unet`); such a model
     # trains on each clip's first window and samples windows that overlap by one frame (`worldmodel.sample`)
     carry_eef: bool = False
+    # the carry gate also sees which pixels the end effector touched at the window's start (same depth, nearby)
+    carry_contact: bool = False
 
     def __post_init__(self) -> None:
         get_layout(self.layout)
@@ -88,6 +90,8 @@ class UNetModelConfig:
         if self.carry_eef and "eef_depth" not in get_layout(self.layout).streams:
             raise WorldModelError(f"carry_eef needs the eef_depth stream, which layout {self.layout!r} lacks; "
                                   "use layout mesh_depth or set carry_eef: false")
+        if self.carry_contact and not (self.carry_eef and "scene_depth" in get_layout(self.layout).streams):
+            raise WorldModelError("carry_contact needs carry_eef: true and the scene_depth stream (layout mesh_depth)")
 
 
 @dataclass(frozen=True)

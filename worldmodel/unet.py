@@ -115,9 +115,11 @@ class VideoUNet(PixelSpaceModel):
         for level in reversed(range(len(widths) - 1)):
             self.up.append(ResBlock(widths[level + 1] + widths[level], widths[level], config.temporal))
         self.carry_eef = (3 + 3 * self.layout.streams.index("eef_depth")) if config.carry_eef else None
+        self.carry_contact = (3 + 3 * self.layout.streams.index("scene_depth")) if config.carry_contact else None
         self.carry_parts: tuple[torch.Tensor, ...] | None = None  # of the last training pass, for carry_gate_loss
-        # features, carried and static frames, end-effector depth -> the gate of the carried frame
-        self.carry_head = nn.Sequential(nn.Conv2d(widths[0] + 9, CARRY_HIDDEN, 3, padding=1), nn.SiLU(),
+        # features, carried and static frames, end-effector depth (and the carried contact) -> the carried frame's gate
+        gate_in = widths[0] + 9 + (1 if config.carry_contact else 0)
+        self.carry_head = nn.Sequential(nn.Conv2d(gate_in, CARRY_HIDDEN, 3, padding=1), nn.SiLU(),
                                         nn.Conv2d(CARRY_HIDDEN, 1, 3, padding=1)) if config.carry_eef else None
         if self.carry_head is not None:
             nn.init.zeros_(self.carry_head[2].weight)
@@ -171,8 +173,16 @@ class VideoUNet(PixelSpaceModel):
             eef = cond_f[:, self.carry_eef:self.carry_eef + 3]
             # what the end effector carries left the window's first frame (for a moving camera too)
             first = cond[:, :3, :1].expand(-1, -1, frames, -1, -1).transpose(1, 2).reshape(static.shape)
-            carried = warp(first, eef_carry_flow(eef, frames))
-            logit = self.carry_head(torch.cat([x, carried, static, eef], dim=1))
+            flow = eef_carry_flow(eef, frames)
+            carried = warp(first, flow)
+            gate_in = [x, carried, static, eef]
+            if self.carry_contact is not None:
+                def first_frame(channel: int) -> torch.Tensor:  # (B*T, 1, H, W): the window's first frame's
+                    return cond[:, channel:channel + 1, :1].expand(-1, -1, frames, -1, -1).transpose(1, 2).reshape(
+                        batch * frames, 1, height, width)
+                touched = eef_contact(first_frame(self.carry_eef), first_frame(self.carry_contact))
+                gate_in.append(warp(touched, flow))
+            logit = self.carry_head(torch.cat(gate_in, dim=1))
             self.carry_parts = (logit, carried, warped, cond_f[:, 3:6]) if self.training else None
             gate = torch.sigmoid(logit)
             warped = (1 - gate) * warped + gate * carried
@@ -223,6 +233,25 @@ def eef_carry_flow(eef_depth: torch.Tensor, frames: int) -> torch.Tensor:
     seen = (count > 0).view(bt // frames, frames)
     flow = (centre[:, :1] - centre) * (seen & seen[:, :1])[..., None].to(centre.dtype)  # (B, T, 2)
     return flow.reshape(bt, 2, 1, 1).expand(bt, 2, height, width)
+
+
+CONTACT_RADIUS_PX = 3
+CONTACT_TOLERANCE = 0.035  # [-1, 1] depth-code units: about 4 cm (`render.depth`: 2.4 m over 254 codes)
+
+
+def eef_contact(eef_depth: torch.Tensor, scene_depth: torch.Tensor) -> torch.Tensor:
+    """(N, 1, H, W) 1 where the scene touches the end effector: an end-effector pixel within ``CONTACT_RADIUS_PX``
+    has a depth within ``CONTACT_TOLERANCE`` of the scene's (both (N, 1, H, W) depth codes in [-1, 1] units, larger
+    nearer, code 0 none); else 0."""
+    drawn = eef_depth > EEF_DRAWN
+    size = 2 * CONTACT_RADIUS_PX + 1
+    nearest = F.max_pool2d(torch.where(drawn, eef_depth, torch.full_like(eef_depth, -2.0)), size, 1,
+                           CONTACT_RADIUS_PX)
+    farthest = -F.max_pool2d(torch.where(drawn, -eef_depth, torch.full_like(eef_depth, -2.0)), size, 1,
+                             CONTACT_RADIUS_PX)
+    near_any = nearest > EEF_DRAWN
+    between = (scene_depth >= farthest - CONTACT_TOLERANCE) & (scene_depth <= nearest + CONTACT_TOLERANCE)
+    return (near_any & between & (scene_depth > EEF_DRAWN)).to(eef_depth.dtype)
 
 
 def colour_transform(rgb: torch.Tensor, params: torch.Tensor) -> torch.Tensor:

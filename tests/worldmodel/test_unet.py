@@ -16,7 +16,8 @@ from worldmodel.data import load_clip
 from worldmodel.errors import WorldModelError
 from worldmodel.sample import CARRY_CHANGE_LEVELS, CARRY_DILATE_PX, default_steps, generate, window_starts
 from worldmodel.train import _crop_window, init_from_checkpoint, train
-from worldmodel.unet import CARRY_LOGIT, colour_transform, eef_carry_flow, relight, warp
+from worldmodel.unet import (CARRY_LOGIT, CONTACT_RADIUS_PX, CONTACT_TOLERANCE, colour_transform, eef_carry_flow,
+                             eef_contact, relight, warp)
 
 FRAMES, HEIGHT, WIDTH = 8, 24, 32
 PUSH_ROW, PASS_ROW = 14, 2
@@ -247,6 +248,34 @@ def test_init_from_checkpoint_copies_every_stored_weight_and_refuses_other_width
     with pytest.raises(WorldModelError, match="do not fit"):
         init_from_checkpoint(build_model(UNetModelConfig(frames=4, height=16, width=16, channels=(8, 16))),
                              tmp_path / "ckpt")
+
+
+def test_contact_marks_scene_pixels_beside_the_end_effector_at_its_depth():
+    eef = -torch.ones(1, 1, 20, 20)
+    eef[..., 8:12, 8:10] = 0.2  # the end effector, at depth code 0.2
+    scene = torch.full((1, 1, 20, 20), -0.5)  # the table, far behind
+    scene[..., 8:12, 10:14] = 0.2 + CONTACT_TOLERANCE / 2  # an object it touches
+    scene[..., 0:3, 0:3] = 0.2  # at its depth, but far from it in the image
+    scene[..., 14:16, 8:10] = 0.2 + 3 * CONTACT_TOLERANCE  # next to it in the image, but nearer the camera
+    touched = eef_contact(eef, scene)[0, 0].bool()
+    expected = torch.zeros(20, 20, dtype=torch.bool)
+    expected[8:12, 10:10 + CONTACT_RADIUS_PX] = True
+    assert torch.equal(touched, expected)
+
+
+def test_a_contact_gated_carry_starts_as_the_plain_carry():
+    torch.manual_seed(0)
+    static, eef = _moving_eef_scene(4)
+    cfg = UNetModelConfig(frames=4, height=24, width=24, channels=(8, 8), carry_eef=True, carry_contact=True)
+    model = build_model(cfg)
+    cond = torch.cat([static, -torch.ones_like(static), eef, static], dim=1).transpose(0, 1)[None]
+    with torch.no_grad():
+        model.carry_head[2].bias.fill_(40.0)
+        model.head.bias[2:4] = -40.0
+    opened = model.predict_clean(torch.zeros(1, 3, 4, 24, 24), torch.tensor([0.5]), cond)[0].transpose(0, 1)
+    torch.testing.assert_close(opened, warp(static, eef_carry_flow(eef, 4)))
+    with pytest.raises(WorldModelError, match="carry_contact needs"):
+        UNetModelConfig(carry_contact=True)
 
 
 def test_train_only_changes_the_named_parts_and_refuses_others(tmp_path):
