@@ -15,6 +15,8 @@ from torch.distributed.checkpoint.state_dict import (
     set_optimizer_state_dict,
 )
 
+from worldmodel.checkpoint import trained_names
+
 _FULL = StateDictOptions(full_state_dict=True, cpu_offload=True)
 
 
@@ -71,8 +73,6 @@ def full_train_state(core: nn.Module, model: nn.Module, optimizer: torch.optim.O
 
     Every rank must call it (it gathers); the optimizer part is complete on rank 0 only.
     """
-    from worldmodel.checkpoint import trained_names
-
     stored = trained_names(core)
     weights = {}
     for name, param in core.named_parameters():

@@ -251,12 +251,12 @@ def freeze_all_but(model: nn.Module, parts: tuple[str, ...]) -> None:
     """Freeze every parameter of ``model`` outside its submodules named ``parts`` (none frozen when empty)."""
     if not parts:
         return
-    names = dict(model.named_children())
-    unknown = [p for p in parts if p not in names or not any(True for _ in names[p].parameters())]
+    weighted = {name for name, child in model.named_children() if any(True for _ in child.parameters())}
+    unknown = [p for p in parts if p not in weighted]
     if unknown:
         raise WorldModelError(f"train_only names {unknown}, not parts of this model with weights; valid: "
-                              f"{sorted(n for n, m in names.items() if any(True for _ in m.parameters()))}")
-    for name, child in names.items():
+                              f"{sorted(weighted)}")
+    for name, child in model.named_children():
         child.requires_grad_(name in parts)
     for param in model.parameters(recurse=False):
         param.requires_grad_(False)

@@ -172,16 +172,14 @@ class VideoUNet(PixelSpaceModel):
         if self.carry_eef is not None:
             eef = cond_f[:, self.carry_eef:self.carry_eef + 3]
             # what the end effector carries left the window's first frame (for a moving camera too)
-            first = cond[:, :3, :1].expand(-1, -1, frames, -1, -1).transpose(1, 2).reshape(static.shape)
+            first = cond[:, :3, 0].repeat_interleave(frames, dim=0)  # (B*T, 3, H, W)
             flow = eef_carry_flow(eef, frames)
             carried = warp(first, flow)
             gate_in = [x, carried, static, eef]
-            if self.carry_contact is not None:
-                def first_frame(channel: int) -> torch.Tensor:  # (B*T, 1, H, W): the window's first frame's
-                    return cond[:, channel:channel + 1, :1].expand(-1, -1, frames, -1, -1).transpose(1, 2).reshape(
-                        batch * frames, 1, height, width)
-                touched = eef_contact(first_frame(self.carry_eef), first_frame(self.carry_contact))
-                gate_in.append(warp(touched, flow))
+            if self.carry_contact is not None:  # once per window, from its first frame
+                touched = eef_contact(cond[:, self.carry_eef:self.carry_eef + 1, 0],
+                                      cond[:, self.carry_contact:self.carry_contact + 1, 0])
+                gate_in.append(warp(touched.repeat_interleave(frames, dim=0), flow))
             logit = self.carry_head(torch.cat(gate_in, dim=1))
             self.carry_parts = (logit, carried, warped, cond_f[:, 3:6]) if self.training else None
             gate = torch.sigmoid(logit)
