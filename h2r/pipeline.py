@@ -33,16 +33,14 @@ import numpy as np
 from h2r import __version__
 from h2r.conventions import DEFAULT_ROBOT
 from h2r.errors import H2RError
-from h2r.formats.bimanual_trajectory import BimanualTrajectory, save_bimanual_trajectory
+from h2r.formats.bimanual_trajectory import BimanualTrajectory, save_any_trajectory
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsWriter, load_streams
-from h2r.formats.trajectory import save_trajectory
 from h2r.formats.video import Mp4Writer, even_size, write_mp4
 from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
 from h2r.output_folder import COMPOSITE, OVERLAY, PREVIEW, REPORT, ROBOT_VIDEO, STREAMS, TRAJECTORY
-from h2r.robots import load_robot
-from h2r.robots.bimanual import SIDES, BimanualRobot, bimanual_names, is_bimanual, load_bimanual
+from h2r.robots.bimanual import SIDES, BimanualRobot, bimanual_names, load_any_robot
 from h2r.sampler import Sampler
 from h2r.stages.conditions import AnyRobot, AnyTrajectory, BundleRenderer, composite_video
 from h2r.stages.generation import generate_stage
@@ -113,11 +111,6 @@ def load_input(path: str | os.PathLike, **loader_options: Any) -> tuple[str, Han
     return fmt, clip
 
 
-def load_any_robot(name: str) -> AnyRobot:
-    """A one-arm or a two-arm robot by registry name or YAML file."""
-    return (load_bimanual if is_bimanual(name) else load_robot)(name)
-
-
 def hands_for_robot(clip: HandClip, robot: AnyRobot, hand: str | None = None, source: str | os.PathLike = "") -> HandClip:
     """The clip as ``robot`` follows it: both hands for two arms, one hand (``hand`` picks one of two) for one arm;
     a one-line error naming what to use instead when the clip's hands and the robot's arms differ in number."""
@@ -167,7 +160,7 @@ def retarget_stage(clip: HandClip, cfg: ConvertConfig, robot: AnyRobot | None = 
     clip = hands_for_robot(clip, robot, cfg.hand, source or "")
     T_cam_base = base_poses(cfg, robot)
     if isinstance(robot, BimanualRobot):
-        return retarget_bimanual_clip(clip, robot, cfg.mode, T_cam_base, cfg.hand_scale)
+        return retarget_bimanual_clip(clip, robot, cfg.mode, T_cam_base, cfg.hand_scale, cfg.robot)
     config = None if cfg.hand_scale is None else default_config(robot, hand_scale=cfg.hand_scale)
     truth, why_off = grasp_truth(source, clip, cfg.grasp)
     trajectory, result = retarget_clip(clip, cfg.robot, mode=cfg.mode, T_cam_base=T_cam_base, config=config,
@@ -224,8 +217,7 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
         if cfg.nominalize:
             progress("nominalize", None)
             trajectory, nominal_report = timed("nominalize", _nominalize, trajectory, robot)
-        (save_bimanual_trajectory if isinstance(trajectory, BimanualTrajectory) else save_trajectory)(
-            tmp / TRAJECTORY, trajectory)
+        save_any_trajectory(tmp / TRAJECTORY, trajectory)
         progress("render", clip.num_frames)
         render_report = _render_outputs(tmp, clip, trajectory, robot, cfg.size, timings, model_path is None,
                                         lambda n: progress("render", -n))

@@ -5,7 +5,8 @@ fixed camera's first frame repeated, as the paper does for DROID, or with ``stat
 rendered without the robot, as a hand-removed human clip gives it; a moving camera's robot-free render of the
 scene as it is at the window's first frame), the scene depth (in that state too), the robot streams rendered
 from the chosen signal (nominal / raw / logged) and the per-frame state vector (ee xyz + roll-pitch-yaw +
-hand joints, from the signal's forward kinematics).
+hand joints, from the signal's forward kinematics). A two-arm episode (`h2r.sim.bimanual_episode`) renders both
+arms in one pass, each from its own signal, and has no state (as a two-arm conversion).
 
 ``summary.json`` also reports how much of the clips the moving objects cover (``moving_objects``, from the
 episodes' per-camera object segmentation): an object moves in a clip when it leaves its pose at the clip's first
@@ -29,8 +30,10 @@ from h2r.formats.scene_truth import SceneTruth
 from h2r.images import resize_frames
 from h2r.io import atomic_dir, save_json
 from h2r.provenance import provenance
+from h2r.robots import Robot
+from h2r.robots.bimanual import BimanualRobot
 from h2r.sim.dataset import load_episode
-from h2r.stages.conditions import model_conditions
+from h2r.stages.conditions import arms_conditions, state_vector
 from h2r.stages.nominalization import SIGNALS, nominal_trajectory, raw_trajectory
 from h2r.stages.static_context import STATIC_CONTEXTS, StaticScene
 from render.camera import Camera
@@ -75,16 +78,27 @@ def split_of(episode: str, heldout_fraction: float) -> str:
     return "heldout" if zlib.crc32(episode.encode()) % 10_000 < heldout_fraction * 10_000 else "train"
 
 
-def signal_trajectory(robot: Any, ep: dict[str, np.ndarray], signal: str, start: int, frames: int) -> np.ndarray:
-    """Joint positions (frames, nq) of the chosen signal for the window starting at ``start``."""
+def signal_trajectory(robot: Any, ep: dict[str, np.ndarray], signal: str, start: int, frames: int,
+                      columns: slice = slice(None)) -> np.ndarray:
+    """Joint positions (frames, nq) of the chosen signal for the window starting at ``start``, of the arm whose
+    joints are the episode's ``columns`` (all of them for a one-arm episode)."""
     window = slice(start, start + frames)
     if signal == "logged":
-        return ep["q"][window]
+        return ep["q"][window, columns]
     if signal == "raw":
-        return raw_trajectory(robot, ep["actions"][window])
+        return raw_trajectory(robot, ep["actions"][window, columns])
     timestep = float(ep["sim_timestep_s"]) if "sim_timestep_s" in ep else None
-    return nominal_trajectory(robot, ep["actions"][window], float(ep["fps"]), ep["q"][start],
-                              ep["qvel"][start] if "qvel" in ep else None, timestep)
+    return nominal_trajectory(robot, ep["actions"][window, columns], float(ep["fps"]), ep["q"][start, columns],
+                              ep["qvel"][start, columns] if "qvel" in ep else None, timestep)
+
+
+def episode_arms(robot: Robot | BimanualRobot) -> list[tuple[Robot, slice, str]]:
+    """Each arm of an episode's robot: ``(arm, its columns of q and actions, the suffix of its base key)``
+    (``c.T_cam_base`` for one arm; ``c.T_cam_base`` and ``c.T_cam_base_left`` for two, `h2r.sim.bimanual_episode`)."""
+    if not isinstance(robot, BimanualRobot):
+        return [(robot, slice(None), "")]
+    n_right = len(robot.right.joint_names)
+    return [(robot.right, slice(0, n_right), ""), (robot.left, slice(n_right, None), "_left")]
 
 
 def moving_object_coverage(ep: dict[str, np.ndarray], cam: str, start: int, frames: int, height: int,
@@ -130,19 +144,21 @@ def episode_clips(robot: Any, ep: dict[str, np.ndarray], name: str, cfg: Prepare
                        "use --static first_frame, or remake the episodes with `h2r simdata`")
     clips = []
     try:
+        arms = episode_arms(robot)
         for start in range(0, T - F + 1, F):
-            q = signal_trajectory(robot, ep, cfg.signal, start, F)
+            qs = [signal_trajectory(arm, ep, cfg.signal, start, F, columns) for arm, columns, _ in arms]
             if scene is not None:
                 scene.set_objects(ep["T_world_object"][start])
             for cam in cameras:
                 rgb = ep[f"{cam}.rgb"]
                 camera = Camera(ep[f"{cam}.K"], rgb.shape[1], rgb.shape[2])
                 moving = bool(ep.get(f"{cam}.moving", False))
-                T_cam_base = _window(ep[f"{cam}.T_cam_base"].reshape(-1, 4, 4), start, F)[0]
+                poses = [(arm, q, _window(ep[f"{cam}.T_cam_base{key}"].reshape(-1, 4, 4), start, F)[0])
+                         for (arm, _, key), q in zip(arms, qs)]
                 T_world_cam = ep[f"{cam}.T_world_cam"][start:start + F] if moving else None
                 static, scene_depth = _static_context(ep, scene, cam, moving, start, F, cfg.static == "robot_free")
-                conditions, state = model_conditions(robot, q, T_cam_base, camera, static, scene_depth,
-                                                     cfg.height, cfg.width, T_world_cam)
+                conditions = arms_conditions(poses, camera, static, scene_depth, cfg.height, cfg.width, T_world_cam)
+                state = state_vector(robot, qs[0]) if len(arms) == 1 else None  # the state layouts know one arm
                 coverage = moving_object_coverage(ep, cam, start, F, cfg.height, cfg.width)
                 clips.append({"name": clip_name(name, cam, start),
                               "video": resize_frames(rgb[start:start + F], cfg.height, cfg.width),

@@ -34,7 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     # these pull in torch: imported only when the command runs
     from h2r.prepare import PrepareConfig, prepare_clips
-    from h2r.robots import load_robot
+    from h2r.robots.bimanual import load_any_robot
 
     cfg = PrepareConfig(frames=args.frames, height=args.size[0], width=args.size[1], signal=args.signal,
                         heldout_fraction=args.heldout, static=args.static)
@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
             bar.total = total
             bar.update(1)
 
-        summary = prepare_clips(args.episodes, args.output, cfg, load_robot, on_episode=on_episode,
+        summary = prepare_clips(args.episodes, args.output, cfg, load_any_robot, on_episode=on_episode,
                                 overwrite=args.overwrite)
     print(f"wrote {len(summary['clips'])} clips to {args.output}")
     for item in summary["skipped"]:

@@ -19,7 +19,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--episodes", type=int, required=True, help="number of episodes")
     p.add_argument("--robot", default=DEFAULT_ROBOT,
                    help=f"robot name or YAML, or several separated by commas: episode i uses the (i mod n)-th "
-                        f"(default {DEFAULT_ROBOT})")
+                        f"(default {DEFAULT_ROBOT}); a two-arm robot (bimanual_panda_inspire) makes two-arm "
+                        f"episodes, each arm with its own task and object")
     p.add_argument("--seed", type=int, default=0, help="master seed (episode i depends only on seed and i)")
     p.add_argument("--size", type=parse_size, default=(64, 112), metavar="HxW", help="image size (default 64x112)")
     p.add_argument("--frames", type=int, default=96, help="frames per episode (default 96)")

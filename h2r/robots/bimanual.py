@@ -85,6 +85,11 @@ def load_bimanual(name_or_yaml_path: str) -> BimanualRobot:
     return _load(str(name_or_yaml_path))
 
 
+def load_any_robot(name_or_yaml_path: str) -> Robot | BimanualRobot:
+    """A one-arm or a two-arm robot by registry name or YAML file."""
+    return (load_bimanual if is_bimanual(name_or_yaml_path) else load_robot)(name_or_yaml_path)
+
+
 @functools.cache
 def _load(key: str) -> BimanualRobot:
     if key in BIMANUAL_ENTRIES:

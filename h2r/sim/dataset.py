@@ -16,7 +16,8 @@ from h2r.errors import H2RError
 from h2r.formats.video import write_mp4
 from h2r.io import atomic_dir, load_npz, save_json, save_npz
 from h2r.provenance import provenance
-from h2r.robots import load_robot
+from h2r.robots.bimanual import BimanualRobot, load_any_robot
+from h2r.sim.bimanual_episode import generate_bimanual_episode
 from h2r.sim.episode import EpisodeConfig, generate_episode
 
 INDEX_FILE = "episodes.json"
@@ -54,7 +55,9 @@ def episode_stats(arrays: dict[str, Any]) -> dict[str, Any]:
 
 
 def _make_episode(robot_name: str, seed: int, index: int, cfg: EpisodeConfig, out_dir: str) -> dict[str, Any]:
-    arrays = generate_episode(load_robot(robot_name), seed, index, cfg)
+    robot = load_any_robot(robot_name)
+    arrays = (generate_bimanual_episode if isinstance(robot, BimanualRobot) else generate_episode)(robot, seed, index,
+                                                                                                   cfg)
     out = Path(out_dir)
     save_npz(out / f"{episode_name(index)}.npz", arrays)
     save_preview(out / f"{episode_name(index)}.mp4", arrays)
@@ -78,7 +81,8 @@ def generate_dataset(out_dir: str | os.PathLike, n_episodes: int, robots: str, s
     """Write episodes ``0..n_episodes-1`` and an index (``episodes.json``) to ``out_dir``.
 
     ``robots``: one robot, or several separated by commas (a mixed dataset: episode i uses robot
-    ``i % len``; each episode and index entry names its robot). Episode i depends only on (seed, i, cfg, its
+    ``i % len``; each episode and index entry names its robot); a two-arm robot makes two-arm episodes
+    (`h2r.sim.bimanual_episode`). Episode i depends only on (seed, i, cfg, its
     robot), whatever the number of workers. The folder appears only when complete (a non-empty ``out_dir``
     is an error unless ``overwrite``, which replaces it).
     """
@@ -87,7 +91,7 @@ def generate_dataset(out_dir: str | os.PathLike, n_episodes: int, robots: str, s
     cfg = cfg or EpisodeConfig()
     names = robot_list(robots)
     for name in names:
-        load_robot(name)  # fail fast on an unknown robot, before any worker starts
+        load_any_robot(name)  # fail fast on an unknown robot, before any worker starts
     results: list[dict[str, Any]] = []
     with atomic_dir(out_dir, overwrite) as out:
         jobs = [(names[i % len(names)], seed, i, cfg, str(out)) for i in range(n_episodes)]

@@ -36,7 +36,10 @@ from h2r.sim.scene import (
     SCENE_PREFIX,
     SceneConfig,
     SceneLayout,
+    SceneObject,
+    attach_robot,
     build_world,
+    exclude_base_from_table,
     robot_geom_ids,
     sample_layout,
 )
@@ -74,23 +77,30 @@ def _contact_bodies(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
     return model.geom_bodyid[data.contact.geom[:data.ncon]].reshape(-1, 2)
 
 
+def _weld_name(prefix: str, obj: SceneObject) -> str:
+    """``grasp_weld/<object>`` for a lone arm (``robot/``), ``grasp_weld/<side>/<object>`` for one of two."""
+    return WELD_PREFIX + prefix[len(ROBOT_PREFIX):] + obj.name
+
+
 class GraspWelds:
-    """The per-object grasp welds of one world (module docstring): added to the spec, then switched at run time."""
+    """The per-object grasp welds of one arm in one world (module docstring): added to the spec, then switched at
+    run time."""
 
     def __init__(self, model: mujoco.MjModel, robot_io: RobotBinding, layout: SceneLayout):
         self.robot_io = robot_io
         self.object_bodies = np.array([model.body(SCENE_PREFIX + o.name).id for o in layout.objects])
-        self.eq_ids = np.array([model.equality(WELD_PREFIX + o.name).id for o in layout.objects])
+        self.eq_ids = np.array([model.equality(_weld_name(robot_io.prefix, o)).id for o in layout.objects])
         self.finger_of = np.full(model.nbody, -1)
         for i, bodies in enumerate(robot_io.finger_bodies):
             self.finger_of[list(bodies)] = i
 
     @staticmethod
-    def add_to(spec: mujoco.MjSpec, robot: Any, layout: SceneLayout) -> None:
-        """One inactive weld per object, between the (attached) robot's ee body and the object."""
-        ee_body = spec.site(ROBOT_PREFIX + robot.ee_frame).parent.name
+    def add_to(spec: mujoco.MjSpec, robot: Any, layout: SceneLayout, prefix: str = ROBOT_PREFIX) -> None:
+        """One inactive weld per object, between the (attached, names prefixed ``prefix``) arm's ee body and the
+        object."""
+        ee_body = spec.site(prefix + robot.ee_frame).parent.name
         for obj in layout.objects:
-            spec.add_equality(name=WELD_PREFIX + obj.name, type=mujoco.mjtEq.mjEQ_WELD,
+            spec.add_equality(name=_weld_name(prefix, obj), type=mujoco.mjtEq.mjEQ_WELD,
                               objtype=mujoco.mjtObj.mjOBJ_BODY, name1=ee_body, name2=SCENE_PREFIX + obj.name,
                               active=False, solref=[2 * spec.option.timestep, 1.0])  # as stiff as the step allows
 
@@ -161,6 +171,19 @@ def _static_context(layout: SceneLayout, cfg: EpisodeConfig, timestep_s: float) 
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class ArmPlan:
+    """One arm of an episode: its MuJoCo name prefix (``robot/``, or ``robot/<side>/`` for one of two), the robot,
+    its base ``T_world_base (4, 4)`` (None: the world origin), its joint targets ``actions (T, nq)`` and ``hold
+    (T, N)``, the frames in which its grasp is commanded closed on object k (its grasp weld may hold)."""
+
+    prefix: str
+    robot: Any
+    T_world_base: np.ndarray | None
+    actions: np.ndarray
+    hold: np.ndarray | None = None
+
+
 def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: EpisodeConfig,
                      hold: np.ndarray | None = None) -> dict[str, Any]:
     """Run ``actions`` (T, nq) in the scene and record states, contacts, object poses and camera videos.
@@ -168,39 +191,63 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
     ``hold (T, N)`` bool marks the frames in which a grasp is commanded closed on object k, where its grasp weld
     may hold (None: never).
     """
+    return simulate_arms([ArmPlan(ROBOT_PREFIX, robot, None, actions, hold)], layout, cfg)
+
+
+def _build_arms_world(arms: list[ArmPlan], layout: SceneLayout, cfg: EpisodeConfig,
+                      timestep_s: float) -> mujoco.MjSpec:
+    if len(arms) == 1:
+        spec = build_world(layout, arms[0].robot.mujoco_spec(), cfg.height, cfg.width, timestep_s,
+                           arms[0].T_world_base)
+    else:
+        spec = build_world(layout, None, cfg.height, cfg.width, timestep_s)
+        for arm in arms:
+            attach_robot(spec, arm.robot.mujoco_spec(), arm.T_world_base, arm.prefix)
+        exclude_base_from_table(spec)
+    for arm in arms:
+        GraspWelds.add_to(spec, arm.robot, layout, arm.prefix)
+    return spec
+
+
+def simulate_arms(arms: list[ArmPlan], layout: SceneLayout, cfg: EpisodeConfig) -> dict[str, Any]:
+    """`simulate_episode` for one or more arms in one world: ``q``, ``qvel`` and ``actions`` hold the arms'
+    joints in the order of ``arms``; ``grasp_weld`` is any arm's weld; ``c.T_cam_base`` is the first arm's base in
+    camera ``c``, ``c.T_cam_base_<side>`` each further arm's (``robot/<side>/``)."""
     n_sub, timestep_s = substeps(cfg.fps)
-    spec = build_world(layout, robot.mujoco_spec(), cfg.height, cfg.width, timestep_s)
-    GraspWelds.add_to(spec, robot, layout)
-    model = spec.compile()
+    model = _build_arms_world(arms, layout, cfg, timestep_s).compile()
     data = mujoco.MjData(model)
-    robot_io = RobotBinding(model, robot, ROBOT_PREFIX)
-    welds = GraspWelds(model, robot_io, layout)
-    robot_io.set_state(data, actions[0])
+    arm_io = [RobotBinding(model, arm.robot, arm.prefix) for arm in arms]
+    welds = [GraspWelds(model, robot_io, layout) for robot_io in arm_io]
+    for robot_io, arm in zip(arm_io, arms):
+        robot_io.set_state(data, arm.actions[0])
     for _ in range(round(SETTLE_S / timestep_s)):
         mujoco.mj_step(model, data)
     geoms = robot_geom_ids(model)
-    is_robot, object_label = _labels(model, geoms, welds.object_bodies)
+    object_bodies = welds[0].object_bodies
+    is_robot, object_label = _labels(model, geoms, object_bodies)
     cams = SceneCameras(model, [SCENE_PREFIX + c.name for c in layout.cameras], cfg.height, cfg.width)
     camera_poses = [c.poses(cfg.n_frames) for c in layout.cameras]  # each (T, 4, 4) T_world_cam
-    T, names = len(actions), [c.name for c in layout.cameras]
+    T, names = len(arms[0].actions), [c.name for c in layout.cameras]
     N = len(layout.objects)
-    hold = np.zeros((T, N), dtype=bool) if hold is None or not cfg.grasp_weld else np.asarray(hold, dtype=bool)
+    holds = [np.zeros((T, N), dtype=bool) if arm.hold is None or not cfg.grasp_weld
+             else np.asarray(arm.hold, dtype=bool) for arm in arms]
     rec: dict[str, list] = {k: [] for k in ("q", "qvel", "contact", "T_world_object", "grasp_weld")}
     rec.update({f"{n}.{k}": [] for n in names for k in ("rgb", "robot_mask", "object_seg")})
     touched = _robot_contact(data, is_robot)
     for t in range(T):
-        rec["q"].append(robot_io.q(data))
-        rec["qvel"].append(robot_io.qvel(data))
+        rec["q"].append(np.concatenate([robot_io.q(data) for robot_io in arm_io]))
+        rec["qvel"].append(np.concatenate([robot_io.qvel(data) for robot_io in arm_io]))
         rec["contact"].append(touched)
-        rec["T_world_object"].append(_object_poses(model, data, welds.object_bodies))
+        rec["T_world_object"].append(_object_poses(model, data, object_bodies))
         for i, n in enumerate(names):
             rec[f"{n}.rgb"].append(cams.rgb(data, i, camera_poses[i][t]))
             geom_ids = cams.geom_labels(data, i, camera_poses[i][t])  # -1 (no geom) picks the tables' last entry
             rec[f"{n}.robot_mask"].append(is_robot[geom_ids])
             rec[f"{n}.object_seg"].append(object_label[geom_ids])
-        rec["grasp_weld"].append(welds.update(model, data, hold[t]))
+        rec["grasp_weld"].append(np.any([w.update(model, data, hold[t]) for w, hold in zip(welds, holds)], axis=0))
         if t + 1 < T:
-            robot_io.set_targets(model, data, actions[t])
+            for robot_io, arm in zip(arm_io, arms):
+                robot_io.set_targets(model, data, arm.actions[t])
             touched = False
             for _ in range(n_sub):
                 mujoco.mj_step(model, data)
@@ -212,7 +259,10 @@ def simulate_episode(robot: Any, layout: SceneLayout, actions: np.ndarray, cfg: 
     for path, poses in zip(layout.cameras, camera_poses):
         out[f"{path.name}.K"] = intrinsics(path.fovy, cfg.height, cfg.width)
         out[f"{path.name}.T_world_cam"] = poses
-        out[f"{path.name}.T_cam_base"] = np.linalg.inv(poses)  # the base is at the world origin
+        for k, arm in enumerate(arms):
+            T_cam_world = np.linalg.inv(poses)
+            key = f"{path.name}.T_cam_base" + ("" if k == 0 else "_" + arm.prefix[len(ROBOT_PREFIX):].strip("/"))
+            out[key] = T_cam_world if arm.T_world_base is None else T_cam_world @ arm.T_world_base
         out[f"{path.name}.moving"] = path.moving
     out.update(_static_context(layout, cfg, timestep_s))
     return out

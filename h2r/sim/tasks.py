@@ -104,12 +104,14 @@ def draw_task(rng: np.random.Generator, tasks: tuple[str, ...]) -> str:
     return tasks[int(rng.choice(len(tasks), p=weights / weights.sum()))]
 
 
-def script_task(name: str, layout: SceneLayout, rng: np.random.Generator) -> ScriptedTask:
-    """Waypoints of task ``name`` on a random object of ``layout``."""
+def script_task(name: str, layout: SceneLayout, rng: np.random.Generator,
+                objects: tuple[SceneObject, ...] | None = None) -> ScriptedTask:
+    """Waypoints of task ``name`` on a random object of ``layout`` (of ``objects``, a part of it, when given)."""
     if name not in TASKS:
         raise H2RError(f"unknown task {name!r}; choose one of {', '.join(TASKS)}")
-    stable = [o for o in layout.objects if o.shape not in ("sphere", "capsule")] if name == "push" else []
-    candidates = stable or list(layout.objects)  # a pushed sphere rolls off the table
+    pool = list(layout.objects if objects is None else objects)
+    stable = [o for o in pool if o.shape not in ("sphere", "capsule")] if name == "push" else []
+    candidates = stable or pool  # a pushed sphere rolls off the table
     obj = candidates[int(rng.integers(len(candidates)))]
     c = np.asarray(obj.pos_m)
     up = np.array([0.0, 0.0, 0.12])
