@@ -3,12 +3,14 @@
 PNG: a grid of up to six frames, each zoomed on the hand, with each frame's errors and a legend; MP4: every frame
 whole. The errors are the retargeting report's (`retarget.report`): the robot wrist to the human wrist, and the
 robot fingertips to their targets (the human fingertips, scaled about the wrist by the hand scale), in millimetres.
+A two-arm fit draws both arms, each on its own side's hand (captions: right arm, then left).
 """
 
 from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,14 +19,15 @@ import imageio.v2 as imageio
 import numpy as np
 
 from h2r.errors import H2RError
+from h2r.formats.bimanual_trajectory import AnyTrajectory, BimanualTrajectory
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.trajectory import Trajectory
 from h2r.formats.video import write_mp4
 from h2r.io import atomic_file
 from h2r.robots import Robot
+from h2r.robots.bimanual import BimanualRobot
 from h2r.stages.retargeting import default_config, keypoints_in_first_camera, retargeter_for
 from h2r.stages.robot_rendering import camera_poses_of_base
-from retarget.retargeter import RetargetResult
 from retarget.targets import hand_targets
 
 BONES = [(0, 1), (1, 2), (2, 3), (3, 4), (0, 5), (5, 6), (6, 7), (7, 8), (0, 9), (9, 10), (10, 11), (11, 12),
@@ -56,15 +59,16 @@ class FrameFit:
 
 
 def fit_frames(clip: HandClip, trajectory: Trajectory, robot: Robot, hand_scale: float | None = None,
-               result: RetargetResult | None = None) -> tuple[list[FrameFit], float]:
+               report: dict | None = None) -> tuple[list[FrameFit], float]:
     """Every frame's `FrameFit`, and the hand scale. ``hand_scale``: the one the fit was given (``--hand-scale``);
-    None: fitted to the clip, as the retargeter fits it. ``result``: the fit's own, when at hand: its hand scale
-    and how it mirrored the hand (only the fingers, with the grasp terms on) are taken from it, not found again."""
+    None: fitted to the clip, as the retargeter fits it. ``report``: the fit's own (one arm's), when at hand: its
+    hand scale and how it mirrored the hand (only the fingers, with the grasp terms on) are taken from it, not found
+    again."""
     config = None if hand_scale is None else default_config(robot, hand_scale=hand_scale)
-    retargeter = retargeter_for(trajectory.robot, config)  # the fit's own, cached
-    fingers_only = result is not None and result.report["grasp"]["enabled"]
+    retargeter = retargeter_for(robot, config)  # the fit's own, cached
+    fingers_only = report is not None and report["grasp"]["enabled"]
     hand = retargeter.observe(keypoints_in_first_camera(clip), clip.fps, clip.side, fingers_only)
-    scale = hand.scale.value if result is None else result.report["hand_scale"]["value"]
+    scale = hand.scale.value if report is None else report["hand_scale"]["value"]
     targets = hand_targets(hand.keypoints, hand.T_cam_palm, hand.valid, trajectory.T_cam_base, retargeter.spec,
                            retargeter.config, scale, hand.mirror_fingers)
     F = len(robot.fingertip_frames)
@@ -83,6 +87,17 @@ def fit_frames(clip: HandClip, trajectory: Trajectory, robot: Robot, hand_scale:
             wrist_err_mm=1e3 * float(np.linalg.norm(T_base_wrist[:3, 3] - targets.wrist_base[t])) if seen else math.nan,
             tip_err_mm=1e3 * float(np.linalg.norm(tips_base - targets_base[t], axis=1).mean()) if seen else math.nan))
     return fits, scale
+
+
+def arm_fits(clip: HandClip, trajectory: AnyTrajectory, robot: Robot | BimanualRobot, hand_scale: float | None = None,
+             report: dict | None = None) -> list[tuple[list[FrameFit], float]]:
+    """`fit_frames` of each arm (one, or right then left, each on its side's hand of the clip); ``report`` is the
+    fit's, for two arms the pair's (each arm's figures under ``right`` and ``left``)."""
+    if not isinstance(trajectory, BimanualTrajectory):
+        return [fit_frames(clip, trajectory, robot, hand_scale, report)]
+    return [fit_frames(clip.one_hand(side), arm, robot.arms[side], hand_scale,
+                       None if report is None else {**report[side], "grasp": report["grasp"]})
+            for side, arm in trajectory.arms.items()]
 
 
 def _transform(T: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -143,10 +158,15 @@ def _header(image: np.ndarray, text: str) -> None:
     cv2.putText(image, text, (8, HEADER_PX - 9), FONT, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
 
 
-def _caption(t: int, fit: FrameFit) -> str:
-    if math.isnan(fit.tip_err_mm):
-        return f"frame {t}: no hand"
-    return f"frame {t}: wrist {fit.wrist_err_mm:.0f} mm, tips {fit.tip_err_mm:.0f} mm"
+def _caption(t: int, fits: Sequence[FrameFit]) -> str:
+    """One arm: ``frame t: wrist W mm, tips F mm``; two: ``frame t wrist/tips: R W/F, L W/F mm``."""
+    if len(fits) == 1:
+        fit = fits[0]
+        return f"frame {t}: no hand" if math.isnan(fit.tip_err_mm) else \
+            f"frame {t}: wrist {fit.wrist_err_mm:.0f} mm, tips {fit.tip_err_mm:.0f} mm"
+    arms = ", ".join(f"{side} -" if math.isnan(fit.tip_err_mm) else
+                     f"{side} {fit.wrist_err_mm:.0f}/{fit.tip_err_mm:.0f}" for side, fit in zip("RL", fits))
+    return f"frame {t} wrist/tips: {arms} mm"
 
 
 def hand_box(points_px: np.ndarray, image_size: tuple[int, int]) -> tuple[float, float, float]:
@@ -163,20 +183,23 @@ def hand_box(points_px: np.ndarray, image_size: tuple[int, int]) -> tuple[float,
     return centre[0] - side / 2, centre[1] - side / 2, side
 
 
-def draw_tile(image: np.ndarray, K: np.ndarray, fit: FrameFit, caption: str) -> np.ndarray:
-    """A ``TILE_PX`` square (TILE_PX, TILE_PX, 3) uint8 of ``image`` zoomed on the hand, the fit drawn, captioned."""
-    points = _project(K, np.vstack([fit.human_cam, fit.tips_cam, fit.T_cam_wrist[None, :3, 3]]))
+def draw_tile(image: np.ndarray, K: np.ndarray, fits: Sequence[FrameFit], caption: str) -> np.ndarray:
+    """A ``TILE_PX`` square (TILE_PX, TILE_PX, 3) uint8 of ``image`` zoomed on the hands, each arm's fit drawn,
+    captioned."""
+    points = _project(K, np.vstack([p for fit in fits
+                                    for p in (fit.human_cam, fit.tips_cam, fit.T_cam_wrist[None, :3, 3])]))
     x0, y0, side = hand_box(points, image.shape[:2])
     s = TILE_PX / side
     M = np.array([[s, 0.0, -s * x0], [0.0, s, -s * y0]])
     tile = cv2.warpAffine(image, M, (TILE_PX, TILE_PX), flags=cv2.INTER_CUBIC, borderValue=GREY)
-    _draw_fit(tile, fit, lambda p: (_project(K, p) - (x0, y0)) * s)
+    for fit in fits:
+        _draw_fit(tile, fit, lambda p: (_project(K, p) - (x0, y0)) * s)
     _header(tile, caption)
     return tile
 
 
-def legend(width: int, hand_scale: float) -> np.ndarray:
-    """The legend bar (LEGEND_PX, width, 3) uint8."""
+def legend(width: int, hand_scales: Sequence[float]) -> np.ndarray:
+    """The legend bar (LEGEND_PX, width, 3) uint8; ``hand_scales`` one per arm."""
     bar = np.full((LEGEND_PX, width, 3), 32, np.uint8)
     y, x = LEGEND_PX // 2, 16
 
@@ -194,7 +217,7 @@ def legend(width: int, hand_scale: float) -> np.ndarray:
     label("robot fingertip")
     _ring(bar, np.array([x, y]), TIP, 7)
     x += 14
-    label(f"its target (human tip, x{hand_scale:.2f} about the wrist)")
+    label(f"its target (human tip, x{'/'.join(f'{scale:.2f}' for scale in hand_scales)} about the wrist)")
     for k, color in enumerate(AXES):
         _line(bar, np.array([x, y]), np.array([x + 16, y - 8 + 8 * k]), color, 3)
     _dot(bar, np.array([x, y]), (255, 255, 255), 5)
@@ -217,28 +240,30 @@ def _image(clip: HandClip, t: int) -> np.ndarray:
     return clip.rgb[t].copy() if clip.rgb is not None else np.full((H, W, 3), GREY, np.uint8)
 
 
-def write_preview(path: str | os.PathLike, clip: HandClip, trajectory: Trajectory, robot: Robot,
-                  hand_scale: float | None = None, result: RetargetResult | None = None) -> None:
-    """Write a ``.png`` (a grid of frames zoomed on the hand, with a legend) or ``.mp4`` (every frame) preview of
-    the fit; ``hand_scale`` and ``result`` as in `fit_frames`."""
+def write_preview(path: str | os.PathLike, clip: HandClip, trajectory: AnyTrajectory, robot: Robot | BimanualRobot,
+                  hand_scale: float | None = None, report: dict | None = None) -> None:
+    """Write a ``.png`` (a grid of frames zoomed on the hands, with a legend) or ``.mp4`` (every frame) preview of
+    the fit of one arm or two; ``hand_scale`` and ``report`` as in `arm_fits`."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in (".png", ".mp4"):
         raise H2RError(f"{path}: preview must be a .png or .mp4 file")
     T = len(trajectory.q)
-    fits, scale = fit_frames(clip, trajectory, robot, hand_scale, result)
+    arms = arm_fits(clip, trajectory, robot, hand_scale, report)
+    fits = list(zip(*(arm for arm, _ in arms)))  # (T,) of one FrameFit per arm
     if suffix == ".mp4":
-        write_mp4(path, (_full_frame(clip, t, fit) for t, fit in enumerate(fits)), clip.fps)
+        write_mp4(path, (_full_frame(clip, t, frame_fits) for t, frame_fits in enumerate(fits)), clip.fps)
         return
     frames = np.unique(np.linspace(0, T - 1, min(GRID[0] * GRID[1], T)).round().astype(int))
     grid = _grid([draw_tile(_image(clip, t), clip.K, fits[t], _caption(t, fits[t])) for t in frames])
-    image = np.concatenate([grid, legend(grid.shape[1], scale)], axis=0)
+    image = np.concatenate([grid, legend(grid.shape[1], [scale for _, scale in arms])], axis=0)
     with atomic_file(path) as tmp:
         imageio.imwrite(tmp, image, format="png")
 
 
-def _full_frame(clip: HandClip, t: int, fit: FrameFit) -> np.ndarray:
+def _full_frame(clip: HandClip, t: int, fits: Sequence[FrameFit]) -> np.ndarray:
     image = _image(clip, t)
-    _draw_fit(image, fit, lambda p: _project(clip.K, p))
-    _header(image, _caption(t, fit))
+    for fit in fits:
+        _draw_fit(image, fit, lambda p: _project(clip.K, p))
+    _header(image, _caption(t, fits))
     return image

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from h2r.cli._common import SIDES, nonnegative_int, parse_size, positive_int, print_json, progress_bar
-from h2r.cli.retarget import MODES, add_grasp_option, add_hand_scale_option, base_pose
+from h2r.cli.retarget import MODES, add_grasp_option, add_hand_scale_option, arm_lines, base_poses, pose_tuple
 from h2r.conventions import DEFAULT_ROBOT
 
 if TYPE_CHECKING:
@@ -63,27 +63,8 @@ def conversion_config(args: argparse.Namespace, T_cam_base: np.ndarray | None = 
 
     return ConvertConfig(robot=args.robot, mode=args.mode, hand_scale=args.hand_scale, grasp=args.grasp,
                          nominalize=args.nominalize, size=args.size, hand=args.hand,
-                         T_cam_base=None if T_cam_base is None else _nested(T_cam_base.tolist()),
+                         T_cam_base=pose_tuple(T_cam_base),
                          generate=not args.no_generate, model=args.model, steps=args.steps, seed=args.seed)
-
-
-def _nested(values: list) -> tuple:
-    return tuple(_nested(v) if isinstance(v, list) else v for v in values)
-
-
-def base_poses(texts: list[str] | None) -> np.ndarray | None:
-    """``--base-pose`` given once (4, 4) or once per arm (2, 4, 4); None when not given."""
-    import numpy
-
-    from h2r.errors import H2RError
-
-    if not texts:
-        return None
-    if len(texts) > 2:
-        raise H2RError(f"--base-pose is given {len(texts)} times; once for a one-arm robot, twice (right, then left) "
-                       "for a two-arm one")
-    poses = [base_pose(text) for text in texts]
-    return poses[0] if len(poses) == 1 else numpy.stack(poses)
 
 
 class _StageBars:
@@ -121,12 +102,7 @@ def run(args: argparse.Namespace) -> int:
     r = report["retarget"]
     print(f"{args.input}: {report['input_format']}, {report['frames']} frames at {report['fps']:g} fps -> {out}/")
     if "arm_gap_mm" in r:  # two arms
-        for side in ("right", "left"):
-            arm = r[side]
-            print(f"  {side} arm {r['arms'][side]}: wrist error {arm['wrist_pos_err_mm']['mean']:.1f} mm "
-                  f"{arm['wrist_rot_err_deg']['mean']:.1f} deg, fingertip error {arm['fingertip_err_mm']['mean']:.1f} "
-                  f"mm (mean), {arm['joint_limit_violations']} limit violations")
-        print(f"  arms at least {r['arm_gap_mm']['min']:.0f} mm apart; solved in {r['solve_cpu_s']:.1f} s CPU")
+        print("\n".join(arm_lines(r)))
     else:
         print(f"  robot {report['robot']}: wrist error {r['wrist_pos_err_mm']['mean']:.1f} mm, fingertip error "
               f"{r['fingertip_err_mm']['mean']:.1f} mm (mean)")

@@ -1,4 +1,4 @@
-"""``h2r render``: robot streams of a trajectory plus the clip's static scene, as a streams bundle."""
+"""``h2r render``: robot streams of a trajectory (one arm or two) plus the clip's static scene, as a streams bundle."""
 
 from __future__ import annotations
 
@@ -12,8 +12,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               description="Render robot RGB, depth, end-effector depth and segmentation along a "
                                           "trajectory in the hand clip's camera, remove the hand from the scene "
                                           "(clean plate, or TSDF for a moving camera), and write a streams folder "
-                                          "with meta.json and a preview.mp4.")
-    p.add_argument("trajectory", metavar="TRAJ.npz", help="robot trajectory (from `h2r retarget`)")
+                                          "with meta.json and a preview.mp4. A two-arm trajectory renders both arms "
+                                          "in one pass (segmentation links right/... and left/...).")
+    p.add_argument("trajectory", metavar="TRAJ.npz",
+                   help="robot trajectory, one arm's or two arms' (from `h2r retarget` or `h2r convert`)")
     p.add_argument("--clip", required=True, metavar="CLIP.npz", help="the hand clip the trajectory came from")
     p.add_argument("-o", "--output", required=True, metavar="STREAMS_DIR", help="output streams folder")
     p.add_argument("--size", type=parse_size, default=None, metavar="HxW",
@@ -23,15 +25,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from h2r.formats.bimanual_trajectory import load_any_trajectory
     from h2r.formats.hand_clip import load_hand_clip
     from h2r.formats.streams import check_output, save_streams
-    from h2r.formats.trajectory import load_trajectory
     from h2r.io import check_writable
     from h2r.stages.conditions import render_stage
 
     check_output(args.output, args.overwrite)
     check_writable(args.output)
-    trajectory = load_trajectory(args.trajectory)
+    trajectory = load_any_trajectory(args.trajectory)
     clip = load_hand_clip(args.clip)
     with progress_bar(len(trajectory.q), "render", unit="frame") as bar:
         bundle = render_stage(trajectory, clip, size=args.size, on_frames=bar.update)

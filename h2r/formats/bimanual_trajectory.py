@@ -4,7 +4,8 @@
 ``q`` (T, nq_right + nq_left) the right arm's joints then the left arm's, ``joint_names`` prefixed ``right/`` and
 ``left/``, ``fps``, ``robot`` (the pair's name), ``T_cam_base`` the right arm's base, ``T_cam_base_left`` (4, 4) the
 left arm's, and ``arm_robots`` (2,) unicode, the two arms' robot names (right, left). Base poses are in the camera
-of the clip's first frame, as for one arm.
+of the clip's first frame, as for one arm. `load_any_trajectory` reads either kind of file, telling them apart by
+those two keys; `save_any_trajectory` writes either kind.
 """
 
 from __future__ import annotations
@@ -15,11 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from h2r.errors import H2RError
-from h2r.formats.trajectory import Trajectory, write_trajectory_file
+from h2r.formats.trajectory import Trajectory, load_trajectory, save_trajectory, write_trajectory_file
 from h2r.io import load_npz
 
 SIDES = ("right", "left")
 KEYS = ("q", "joint_names", "fps", "robot", "T_cam_base", "T_cam_base_left", "arm_robots")
+TWO_ARM_KEYS = ("T_cam_base_left", "arm_robots")  # what only a two-arm file has
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,6 +53,9 @@ class BimanualTrajectory:
     @property
     def joint_names(self) -> tuple[str, ...]:
         return tuple(f"{side}/{name}" for side, arm in self.arms.items() for name in arm.joint_names)
+
+
+AnyTrajectory = Trajectory | BimanualTrajectory
 
 
 def save_bimanual_trajectory(path: str | os.PathLike, trajectory: BimanualTrajectory, report: dict | None = None,
@@ -85,3 +90,17 @@ def load_bimanual_trajectory(path: str | os.PathLike) -> BimanualTrajectory:
         return BimanualTrajectory(str(data["robot"]), *arms)
     except (H2RError, IndexError) as exc:
         raise H2RError(f"{path}: {exc}") from None
+
+
+def save_any_trajectory(path: str | os.PathLike, trajectory: AnyTrajectory, report: dict | None = None,
+                        report_file: str | os.PathLike | None = None) -> None:
+    """`save_bimanual_trajectory` for two arms, else `h2r.formats.trajectory.save_trajectory`."""
+    save = save_bimanual_trajectory if isinstance(trajectory, BimanualTrajectory) else save_trajectory
+    save(path, trajectory, report, report_file)
+
+
+def load_any_trajectory(path: str | os.PathLike) -> AnyTrajectory:
+    """A one-arm or a two-arm trajectory file, whichever it is (a two-arm file has ``T_cam_base_left`` or
+    ``arm_robots``)."""
+    two_arms = bool(load_npz(path, only=TWO_ARM_KEYS))
+    return (load_bimanual_trajectory if two_arms else load_trajectory)(path)

@@ -23,10 +23,9 @@ from scipy.spatial.transform import Rotation
 
 from h2r import __version__
 from h2r.errors import H2RError
-from h2r.formats.bimanual_trajectory import BimanualTrajectory
+from h2r.formats.bimanual_trajectory import AnyTrajectory, BimanualTrajectory
 from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsBundle
-from h2r.formats.trajectory import Trajectory
 from h2r.images import resize_frames
 from h2r.robots import Robot, load_robot
 from h2r.robots.bimanual import BimanualRobot, load_bimanual
@@ -38,7 +37,6 @@ from render.depth import encode_depth
 COMPOSITE_DEPTH_TOLERANCE_M = 0.01
 
 
-AnyTrajectory = Trajectory | BimanualTrajectory
 AnyRobot = Robot | BimanualRobot
 
 
@@ -112,6 +110,9 @@ class BundleRenderer:
         if len(trajectory.q) != clip.num_frames:
             raise H2RError(f"trajectory has {len(trajectory.q)} frames but the clip has {clip.num_frames}; "
                            "render a trajectory retargeted from this clip")
+        if isinstance(trajectory, BimanualTrajectory) and not clip.is_bimanual:
+            raise H2RError(f"a two-arm trajectory ({trajectory.robot}) but a one-hand clip ({clip.side}); render it "
+                           "with the two-hand clip it was retargeted from")
         self.camera = clip_camera(clip) if size is None else clip_camera(clip).resized(*size)
         self.moving = is_moving(clip.T_world_cam)
         self.T_world_cam = clip.T_world_cam if self.moving else None

@@ -101,9 +101,10 @@ def _cached_retargeter(robot: Robot, config: RetargetConfig) -> Retargeter:
     return Retargeter(robot.model, retarget_spec(robot), config)
 
 
-def retargeter_for(robot_name: str, config: RetargetConfig | None = None) -> Retargeter:
-    """A (cached) retargeter for a registered robot or robot YAML file, with its default config."""
-    robot = load_robot(robot_name)
+def retargeter_for(robot: str | Robot, config: RetargetConfig | None = None) -> Retargeter:
+    """A (cached) retargeter for a robot (or a registered robot's name or robot YAML file), by default with its
+    default config."""
+    robot = robot if isinstance(robot, Robot) else load_robot(robot)
     return _cached_retargeter(robot, config or default_config(robot))
 
 
@@ -202,12 +203,13 @@ def _cached_bimanual(pair: BimanualRobot, configs: tuple[RetargetConfig, Retarge
 
 
 def retarget_bimanual_clip(clip: HandClip, pair: BimanualRobot, mode: str = "trajectory",
-                           T_cam_base: dict[str, np.ndarray] | None = None, hand_scale: float | None = None
-                           ) -> tuple[BimanualTrajectory, dict]:
+                           T_cam_base: dict[str, np.ndarray] | None = None, hand_scale: float | None = None,
+                           robot_name: str | None = None) -> tuple[BimanualTrajectory, dict]:
     """Retarget a two-hand clip onto a two-arm robot in one whole-clip problem that keeps the arms apart
     (``retarget.bimanual``); each arm follows the hand of its side. ``T_cam_base`` ``{"right": (4, 4), "left":
-    (4, 4)}`` places the bases (None: both on the clip's table plane). The report holds each arm's figures under
-    ``right`` and ``left`` and the arms' gap."""
+    (4, 4)}`` places the bases (None: both on the clip's table plane). ``robot_name`` is what the trajectory records
+    (default the pair's name; a robot YAML's path, as for one arm, lets `h2r render` find the pair again). The report
+    holds each arm's figures under ``right`` and ``left`` and the arms' gap."""
     if not clip.is_bimanual:
         raise H2RError(f"a one-hand clip ({clip.side}), but {pair.name} has two arms; use --robot "
                        f"{pair.arms[clip.side].name} for one hand, or a two-hand clip")
@@ -223,8 +225,9 @@ def retarget_bimanual_clip(clip: HandClip, pair: BimanualRobot, mode: str = "tra
     solve_cpu_s = time.process_time() - start_cpu_s
     arms = {side: Trajectory(q=result.q[side], joint_names=arm.joint_names, fps=clip.fps, robot=arm.name,
                              T_cam_base=result.T_cam_base[side]) for side, arm in pair.arms.items()}
-    trajectory = BimanualTrajectory(pair.name, arms["right"], arms["left"])
-    report = {"robot": pair.name, "arms": {side: arm.name for side, arm in pair.arms.items()}, "clip_side": "both",
+    trajectory = BimanualTrajectory(robot_name or pair.name, arms["right"], arms["left"])
+    report = {"robot": trajectory.robot, "arms": {side: arm.name for side, arm in pair.arms.items()},
+              "clip_side": "both",
               "placement": "given" if T_cam_base is not None else placement, **result.report,
               "solve_cpu_s": float(solve_cpu_s),
               "grasp": {"why": "off: two-arm retargeting has no grasp terms yet", "enabled": False}}
