@@ -17,9 +17,9 @@ mean over clips of the per-clip values with a 95 % bootstrap interval that resam
 model-minus-baseline differences likewise. ``grasp_replay`` replays each trajectory in physics
 (``h2r.sim.grasp_replay``); clips in which the hand moves no object are left out of its success rate.
 
-A two-arm robot (``--robot bimanual_panda_inspire``) scores two-hand clips (``h2r humansim --tasks bimanual_lift``)
-the same way: both arms retargeted, rendered and put in the ground truth; the retargeting figures per arm; no grasp
-replay (success None, with the reason, `h2r.sim.grasp_replay.NOT_FOR_TWO_ARMS`).
+A two-arm robot (``--robot bimanual_panda_inspire``) scores two-hand clips (``h2r humansim --tasks bimanual_lift
+handover``) the same way: both arms retargeted, rendered and put in the ground truth; the retargeting figures per
+arm; no grasp replay (success None, with the reason, `h2r.sim.grasp_replay.NOT_FOR_TWO_ARMS`).
 """
 
 from __future__ import annotations

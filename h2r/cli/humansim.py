@@ -15,10 +15,11 @@ ALL_TASKS = LazyTuple("h2r.sim.humansim", "ALL_TASKS")  # the one-hand tasks and
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("humansim", help="generate simulated human hand clips with ground truth (MuJoCo)",
                               description="A kinematic human hand grasps and lifts, picks and places, pushes or "
-                                          "reaches for objects in randomised table-top scenes, or both hands lift "
-                                          "a wide box by its ends (bimanual_lift: a two-hand clip). Each clip is a hand "
-                                          "clip .npz that also holds the hand-free scene as MJCF, the object poses "
-                                          "and their segmentation.")
+                                          "reaches for objects in randomised table-top scenes; or two hands (a "
+                                          "two-hand clip) lift a wide box by its ends (bimanual_lift), or hand a bar "
+                                          "from the right hand to the left, which puts it down (handover). Each clip "
+                                          "is a hand clip .npz that also holds the hand-free scene as MJCF, the object "
+                                          "poses and their segmentation.")
     p.add_argument("-o", "--output", required=True, help="output folder (clip_00000.npz ... and summary.json)")
     p.add_argument("--clips", type=positive_int, required=True, help="number of clips")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="master seed (clip i depends only on seed and i)")
@@ -26,7 +27,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--frames", type=positive_int, default=FRAMES, help="frames per clip (default %(default)s)")
     p.add_argument("--fps", type=positive_float, default=FPS, help="frames per second (default %(default)g)")
     p.add_argument("--tasks", nargs="+", choices=ALL_TASKS, metavar="TASK",
-                   help="tasks to draw from: %(choices)s (default: the one-hand tasks)")
+                   help="tasks to draw from: %(choices)s (default: the one-hand tasks; the two-hand ones, "
+                        "bimanual_lift and handover, only when named)")
     p.add_argument("--workers", type=positive_int, default=1, help="parallel processes (default 1)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output folder")
     p.set_defaults(func=run)

@@ -18,7 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "render its ground truth (the robot doing exactly what the hand did, in the clip's scene), score "
                     "the model, static, composite, blur and overlay videos (PSNR, SSIM, moving-object and robot "
                     "PSNR) and replay the grasp in physics (one-arm robots). A two-arm robot (e.g. bimanual_panda_inspire) "
-                    "scores two-hand clips (`h2r humansim --tasks bimanual_lift`). Writes RESULTS.json (per clip and "
+                    "scores two-hand clips (`h2r humansim --tasks bimanual_lift handover`). Writes RESULTS.json (per clip and "
                     "summary).")
     p.add_argument("folders", nargs="+", metavar="DIR", help="folder(s) of simulated human clips (.npz)")
     p.add_argument("--robot", default=DEFAULT_ROBOT,

@@ -44,11 +44,15 @@ from h2r.sim.scene import (
 )
 
 TASKS = ("grasp_lift", "pick_place", "push", "reach")  # reach: no contact, no object moves
-TWO_HAND_TASKS = ("bimanual_lift",)  # both hands lift a wide box by its ends (a two-hand clip)
+TWO_HAND_TASKS = ("bimanual_lift", "handover")  # two-hand clips: both hands lift a wide box by its ends; the right
+# hand picks up a bar by one end, hands it to the left in mid-air, and the left puts it down on the actor's left
 ALL_TASKS = TASKS + TWO_HAND_TASKS
 HAND_PREFIX = "hand/"
 SECOND_HAND_PREFIX = "second_hand/"
 WIDE_BOX_HALF_M = ((0.12, 0.16), (0.05, 0.065), (0.05, 0.065))  # (long, short, height) half-extents drawn from
+BAR_HALF_M = ((0.17, 0.19), (0.018, 0.024), (0.018, 0.024))  # handover's bar (a rolling pin), likewise
+BAR_END_M = 0.03  # handover: each hand grasps the bar this far from its end (its centre along the bar)
+HANDS_APART_M = 0.045  # a two-hand clip is drawn again when the hands come closer to each other
 UP = np.array([0.0, 0.0, 1.0])
 TOUCH_M = 0.001  # a finger stops closing this close to the object (or the table)
 PALM_GAP_M = 0.003  # palm surface to object at the grasp
@@ -223,14 +227,15 @@ class _Grasp:
     backoff: np.ndarray  # (3,) world direction the hand came from (pregrasp side)
 
 
-def _grasp(fitter: _Fitter, hand: HandModel, obj: SceneObject, approach: np.ndarray,
-           rng: np.random.Generator) -> _Grasp:
+def _grasp(fitter: _Fitter, hand: HandModel, obj: SceneObject, approach: np.ndarray, rng: np.random.Generator,
+           shift_m: tuple[float, float] = (0.0, 0.0)) -> _Grasp:
     """A power grasp of ``obj`` with the hand coming along ``approach`` (horizontal unit): from the side for
     tall objects (thumb up, the fingers tilted down as far as the table allows, so the thumb wraps the side),
-    from above otherwise (palm down, fingers across the object's narrow side)."""
+    from above otherwise (palm down, fingers across the object's narrow side); the grasp point is the object's
+    centre line moved by ``shift_m`` (x, y) on the table."""
     R_obj = Rotation.from_euler("z", obj.yaw).as_matrix()
     ax, ay = R_obj[:, 0], R_obj[:, 1]
-    centre = np.asarray(obj.pos_m)
+    centre = np.asarray(obj.pos_m) + np.r_[shift_m, 0.0]
     mirror = 1.0 if hand.side == "right" else -1.0
     if 2 * obj.half_size_m[2] >= SIDE_GRASP_MIN_HEIGHT_M * hand.length_scale:
         palm_normal = np.cross(UP, approach) * mirror
@@ -388,21 +393,46 @@ def _task_keys(task: str, layout: SceneLayout, target: int, hand: HandModel, fit
     return keys, (3, 6), "attach"
 
 
+def _as_box(layout: SceneLayout, target: int, half_m: tuple[float, float, float], yaw: float,
+            put_down_xy: tuple[np.ndarray, ...] = ()) -> tuple[SceneLayout, int]:
+    """``layout`` with object ``target`` made a plain box (half-extents ``half_m``, turned ``yaw``) on the same spot,
+    and the objects removed that it or the hands beside it would overlap there or at ``put_down_xy`` (x, y); the
+    box's new index."""
+    obj = layout.objects[target]
+    box = replace(obj, shape="box", half_size_m=half_m, pos_m=(obj.pos_m[0], obj.pos_m[1], half_m[2]), yaw=yaw,
+                  texture="none")
+    reach = math.hypot(half_m[0], half_m[1]) + 0.12  # the hands work beside the box's ends
+    spots = (np.asarray(obj.pos_m[:2]), *put_down_xy)
+    objects = [o for o in layout.objects if o is obj or all(np.linalg.norm(np.asarray(o.pos_m[:2]) - xy)
+                                                           > reach + o.footprint_radius_m for xy in spots)]
+    index = objects.index(obj)
+    objects[index] = box
+    return replace(layout, objects=tuple(objects)), index
+
+
 def _with_wide_box(layout: SceneLayout, target: int, actor: np.ndarray,
                    rng: np.random.Generator) -> tuple[SceneLayout, int]:
     """``layout`` with object ``target`` made a wide box on the same spot, its long axis across the actor's view
     (turned a little), and the objects it would overlap removed; the box's new index."""
-    obj = layout.objects[target]
     half = tuple(float(rng.uniform(*r)) for r in WIDE_BOX_HALF_M)
     yaw = math.atan2(actor[1], actor[0]) + math.pi / 2 + rng.uniform(-0.25, 0.25)
-    box = replace(obj, shape="box", half_size_m=half, pos_m=(obj.pos_m[0], obj.pos_m[1], half[2]), yaw=yaw,
-                  texture="none")
-    reach = math.hypot(half[0], half[1]) + 0.12  # the hands work beside the box's ends
-    objects = [o for o in layout.objects if o is obj or np.linalg.norm(np.subtract(o.pos_m[:2], obj.pos_m[:2]))
-               > reach + o.footprint_radius_m]
-    index = objects.index(obj)
-    objects[index] = box
-    return replace(layout, objects=tuple(objects)), index
+    return _as_box(layout, target, half, yaw)
+
+
+def _with_bar(layout: SceneLayout, target: int, actor: np.ndarray,
+              rng: np.random.Generator) -> tuple[SceneLayout, int, np.ndarray] | None:
+    """``layout`` with object ``target`` made a bar across the actor's view (turned a little), the objects it
+    would overlap at its start or its put-down spot removed; the bar's new index and the shift (3,) from its
+    start to that spot, 12-20 cm to the actor's left. None when that spot is off the table."""
+    half = tuple(float(rng.uniform(*r)) for r in BAR_HALF_M)
+    yaw = math.atan2(actor[1], actor[0]) + math.pi / 2 + rng.uniform(-0.25, 0.25)
+    shift = np.cross(UP, -actor) * rng.uniform(0.12, 0.2) - actor * rng.uniform(-0.04, 0.04)
+    spot = np.asarray(layout.objects[target].pos_m[:2]) + shift[:2]
+    (x_lo, x_hi), (y_lo, y_hi) = TABLE_REGION_M
+    if not (x_lo < spot[0] < x_hi and y_lo < spot[1] < y_hi):
+        return None
+    layout, index = _as_box(layout, target, half, yaw, (spot,))
+    return layout, index, shift
 
 
 def _two_hand_lift_keys(obj: SceneObject, hands: tuple[HandModel, HandModel], fitters: tuple[_Fitter, _Fitter],
@@ -440,6 +470,45 @@ def _two_hand_lift_keys(obj: SceneObject, hands: tuple[HandModel, HandModel], fi
     return keys[0], keys[1]
 
 
+def _handover_keys(obj: SceneObject, hands: tuple[HandModel, HandModel], fitters: tuple[_Fitter, _Fitter],
+                   actor: np.ndarray, put_down: np.ndarray,
+                   rng: np.random.Generator) -> tuple[list[_Key], list[_Key], tuple[int, int, int]]:
+    """Key poses of both hands (right, left) handing the bar ``obj`` over, on one schedule: the right hand grasps
+    it from above by its right end (fingers away from the actor), lifts it and carries it to mid-air; the left
+    grasps its left end there, the right opens and withdraws; the left puts it down moved by ``put_down`` (3,)
+    (turned a little), opens and withdraws. Also the keys at which the right grasp closes, the left grasp
+    closes and the left hand puts the bar down."""
+    centre = np.asarray(obj.pos_m)
+    right = np.cross(-actor, UP)  # the actor's right
+    R_obj = Rotation.from_euler("z", obj.yaw).as_matrix()
+    along = R_obj[:, 0] if R_obj[:, 0] @ right > 0 else -R_obj[:, 0]  # the bar's long axis, to the actor's right
+    grasps = [_grasp(fitter, hand, obj, -actor, rng, tuple(side * (obj.half_size_m[0] - BAR_END_M) * along[:2]))
+              for hand, fitter, side in zip(hands, fitters, (1.0, -1.0))]
+    pres = [_translated(g.T_world_hand, 0.07 * UP) for g in grasps]
+    lift = rng.uniform(0.1, 0.15)
+    air = (centre, rng.uniform(-0.2, 0.2), lift * UP - along * rng.uniform(0.0, 0.04) + rng.uniform(-0.02, 0.02, 3))
+    place = (centre, rng.uniform(-0.3, 0.3), put_down)
+    relaxed = np.full(5, 0.25)
+    open_right, open_left = (np.r_[g.curl[0], np.full(4, -0.15)] for g in grasps)  # the thumb along the bar
+    at = (0.0, 0.15, 0.23, 0.29, 0.37, 0.46, 0.53, 0.58, 0.63, 0.76, 0.86, 0.92, 1.0)
+    (g_right, g_left), (pre_right, pre_left) = grasps, pres
+    right_air = _about_vertical(g_right.T_world_hand, *air)
+    right_away = _translated(right_air, 0.07 * g_right.backoff + 0.06 * right + 0.05 * actor)
+    poses_right = [(_rest(rng, pre_right, actor), relaxed), (pre_right, open_right), (g_right.T_world_hand, open_right),
+                   (g_right.T_world_hand, g_right.curl), (_translated(g_right.T_world_hand, 0.5 * lift * UP),
+                                                          g_right.curl), *[(right_air, g_right.curl)] * 3,
+                   (right_air, open_right), *[(right_away, relaxed)] * 4]
+    left_air, left_pre_air = _about_vertical(g_left.T_world_hand, *air), _about_vertical(pre_left, *air)
+    left_down = _about_vertical(g_left.T_world_hand, *place)
+    poses_left = [*[(_rest(rng, pre_left, actor), relaxed)] * 4, (_translated(left_pre_air, 0.08 * actor + 0.04 * UP),
+                                                                  relaxed), (left_pre_air, open_left),
+                  (left_air, open_left), *[(left_air, g_left.curl)] * 2,
+                  (_translated(left_down, 0.5 * lift * UP), g_left.curl), (left_down, g_left.curl),
+                  (left_down, open_left), (_about_vertical(pre_left, *place), relaxed)]
+    keys = [[_Key(a, T, curl) for a, (T, curl) in zip(at, poses)] for poses in (poses_right, poses_left)]
+    return keys[0], keys[1], (3, 7, 10)
+
+
 def _key_frames(keys: list[_Key], n_frames: int, rng: np.random.Generator) -> np.ndarray:
     """Integer frame of each key (first 0, last n_frames - 1, inner ones jittered), strictly increasing."""
     at = np.array([k.at for k in keys])
@@ -474,14 +543,22 @@ def _object_track(layout: SceneLayout, target: int, T_world_hand: np.ndarray, sp
     out = np.tile(np.stack([_object_pose(o) for o in layout.objects])[None], (n_frames, 1, 1, 1))
     if span is None:
         return out
+    if how == "attach":
+        return _carried(out, target, T_world_hand, span)
     start, stop = span
     T0 = out[0, target]
-    for t in range(start, n_frames):
-        s = min(t, stop)
-        if how == "attach":
-            out[t, target] = T_world_hand[s] @ np.linalg.inv(T_world_hand[start]) @ T0
-        else:  # slide: the hand's horizontal displacement
-            out[t, target, :2, 3] = T0[:2, 3] + T_world_hand[s, :2, 3] - T_world_hand[start, :2, 3]
+    for t in range(start, n_frames):  # slide: the hand's horizontal displacement
+        out[t, target, :2, 3] = T0[:2, 3] + T_world_hand[min(t, stop), :2, 3] - T_world_hand[start, :2, 3]
+    return out
+
+
+def _carried(T_world_object: np.ndarray, target: int, T_world_hand: np.ndarray, span: tuple[int, int]) -> np.ndarray:
+    """The track (T, N, 4, 4) with the target held rigidly by the hand from frame ``span[0]`` and left where the
+    hand leaves it at ``span[1]``."""
+    out = T_world_object.copy()
+    start, stop = span
+    for t in range(start, len(out)):
+        out[t, target] = T_world_hand[min(t, stop)] @ np.linalg.inv(T_world_hand[start]) @ T_world_object[start, target]
     return out
 
 
@@ -530,7 +607,10 @@ def plan_clip(seed: int, index: int, cfg: HumanSimConfig) -> ClipPlan:
         target = candidates[int(rng.integers(len(candidates)))]
         actor = _horizontal(camera.azimuth_start + math.pi + rng.uniform(*cfg.actor_azimuth))
         if task in TWO_HAND_TASKS:
-            plan, model, rigs = _plan_two_hands(task, layout, target, hand, actor, cfg, rng)
+            two_hands = _plan_two_hands(task, layout, target, hand, actor, cfg, rng)
+            if two_hands is None:
+                continue
+            plan, model, rigs = two_hands
         else:
             model, rigs = _world(layout, [hand], cfg.height, cfg.width)
             planned = _task_keys(task, layout, target, hand, _Fitter(model, rigs[0], layout.objects[target].name),
@@ -551,21 +631,38 @@ def plan_clip(seed: int, index: int, cfg: HumanSimConfig) -> ClipPlan:
 
 
 def _plan_two_hands(task: str, layout: SceneLayout, target: int, hand: HandModel, actor: np.ndarray,
-                    cfg: HumanSimConfig, rng: np.random.Generator) -> tuple[ClipPlan, mujoco.MjModel, list[HandRig]]:
+                    cfg: HumanSimConfig, rng: np.random.Generator) -> tuple[ClipPlan, mujoco.MjModel,
+                                                                            list[HandRig]] | None:
     """A two-hand task's plan (one person's right and left hands, ``hand``'s size and colours), its world and
-    rigs. The left hand is the right one's rigid companion from the grasp on, so the box they hold stays whole."""
-    layout, target = _with_wide_box(layout, target, actor, rng)
+    rigs; None when the task cannot be done in this scene. In ``bimanual_lift`` the left hand is the right one's
+    rigid companion from the grasp on, so the box they hold stays whole; in ``handover`` the bar goes with the
+    right hand from its grasp to the left's, then with the left until it is put down."""
+    if task == "bimanual_lift":
+        layout, target = _with_wide_box(layout, target, actor, rng)
+    else:
+        staged = _with_bar(layout, target, actor, rng)
+        if staged is None:
+            return None
+        layout, target, put_down = staged
     hands = [replace(hand, side="right"), replace(hand, side="left")]
     model, rigs = _world(layout, hands, cfg.height, cfg.width)
     obj = layout.objects[target]
     fitters = (_Fitter(model, rigs[0], obj.name), _Fitter(model, rigs[1], obj.name))
-    keys_right, keys_left = _two_hand_lift_keys(obj, (hands[0], hands[1]), fitters, actor, rng)
+    if task == "bimanual_lift":
+        keys_right, keys_left = _two_hand_lift_keys(obj, (hands[0], hands[1]), fitters, actor, rng)
+    else:
+        keys_right, keys_left, holds = _handover_keys(obj, (hands[0], hands[1]), fitters, actor, put_down, rng)
     frames = _key_frames(keys_right, cfg.n_frames, rng)
     T_right, curl_right = _interpolate(keys_right, frames, cfg.n_frames)
     T_left, curl_left = _interpolate(keys_left, frames, cfg.n_frames)
-    grasp = int(frames[3])
-    T_left[grasp:] = T_right[grasp:] @ (np.linalg.inv(T_right[grasp]) @ T_left[grasp])
-    T_world_object = _object_track(layout, target, T_right, (grasp, cfg.n_frames - 1), "attach")
+    if task == "bimanual_lift":
+        grasp = int(frames[3])
+        T_left[grasp:] = T_right[grasp:] @ (np.linalg.inv(T_right[grasp]) @ T_left[grasp])
+        T_world_object = _object_track(layout, target, T_right, (grasp, cfg.n_frames - 1), "attach")
+    else:
+        grasp_right, grasp_left, down = (int(frames[k]) for k in holds)
+        T_world_object = _carried(_object_track(layout, target, T_right, (grasp_right, grasp_left), "attach"),
+                                  target, T_left, (grasp_left, down))
     plan = ClipPlan(layout, hands[0], task, target, T_right, curl_right, T_world_object,
                     layout.cameras[0].poses(cfg.n_frames), hands[1], T_left, curl_left)
     return plan, model, rigs
@@ -585,7 +682,7 @@ def _visible_enough(plan: ClipPlan, model: mujoco.MjModel, rigs: list[HandRig], 
 
 def _clear_of_the_scene(plan: ClipPlan, model: mujoco.MjModel, rigs: list[HandRig]) -> bool:
     """Whether, in every other frame, the hands sink at most PENETRATION_M into the table and the objects they do
-    not hold, and never touch the target of a reach."""
+    not hold, never touch the target of a reach, and keep HANDS_APART_M from each other."""
     data = mujoco.MjData(model)
     table = model.geom(SCENE_PREFIX + "table").id
     limits = {table: -PENETRATION_M}  # geom -> the least distance allowed
@@ -599,7 +696,15 @@ def _clear_of_the_scene(plan: ClipPlan, model: mujoco.MjModel, rigs: list[HandRi
         if any(mujoco.mj_geomDistance(model, data, int(g), other, 0.05, None) < least
                for other, least in limits.items() for g in geoms):
             return False
+        if len(rigs) == 2 and _hands_distance_m(model, data, rigs) < HANDS_APART_M:
+            return False
     return True
+
+
+def _hands_distance_m(model: mujoco.MjModel, data: mujoco.MjData, rigs: list[HandRig]) -> float:
+    """The least distance between the geoms of two hands (after kinematics), at most 0.1 m."""
+    return min(mujoco.mj_geomDistance(model, data, int(a), int(b), 0.1, None)
+               for a in rigs[0].geom_ids for b in rigs[1].geom_ids)
 
 
 def _set_state(model: mujoco.MjModel, data: mujoco.MjData, rigs: list[HandRig], plan: ClipPlan, t: int,
@@ -631,6 +736,8 @@ def clip_text(plan: ClipPlan) -> str:
     thing = plan.layout.objects[plan.target].phrase.split(" ", 1)[1]
     if plan.task == "bimanual_lift":
         return f"both hands lift the wide {thing} by its ends on a {plan.layout.table} table"
+    if plan.task == "handover":
+        return f"the right hand hands the {thing} to the left hand, which puts it down, on a {plan.layout.table} table"
     what = {"grasp_lift": f"grasps the {thing} and lifts it", "pick_place": f"picks up the {thing} and places it "
             "elsewhere", "push": f"pushes the {thing} across the table", "reach": f"reaches toward the {thing}"}
     return f"a {plan.hand.side} hand {what[plan.task]} on a {plan.layout.table} table"

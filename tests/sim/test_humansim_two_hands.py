@@ -1,6 +1,7 @@
-"""Simulated two-hand clips (``bimanual_lift``): both hands in the clip's arrays and mask, each hand's palm frame
-from its keypoints is its hand frame, the box is held rigidly by both and lifted, the hands stay out of the table
-and the box, and the CLI writes two-hand clips."""
+"""Simulated two-hand clips: in ``bimanual_lift`` both hands are in the clip's arrays and mask, each hand's palm
+frame from its keypoints is its hand frame, the box is held rigidly by both and lifted, the hands stay out of the
+table and the box; in ``handover`` the bar goes from the right hand to the left and is put down elsewhere, the
+hands keep 4 cm apart; the CLI writes two-hand clips."""
 
 from __future__ import annotations
 
@@ -13,12 +14,15 @@ import pytest
 from h2r.cli import main
 from h2r.formats.hand_clip import load_hand_clip
 from h2r.sim.human_hand import finger_flex
-from h2r.sim.humansim import SCENE_PREFIX, HumanSimConfig, _world, plan_clip, render_clip
+from h2r.sim.humansim import SCENE_PREFIX, HumanSimConfig, _hands_distance_m, _set_state, _world, plan_clip, render_clip
 from h2r.sim.scene import set_object_poses
 from retarget.hand_frame import palm_poses
 
 H, W, T = 64, 112, 32
 CFG = HumanSimConfig(height=H, width=W, n_frames=T, tasks=("bimanual_lift",))
+
+
+HANDOVER = HumanSimConfig(height=H, width=W, n_frames=T, tasks=("handover",))
 
 
 @pytest.fixture(scope="module")
@@ -104,3 +108,66 @@ def test_cli_writes_two_hand_clips(tmp_path):
     assert summary["clips"][0]["task"] == "bimanual_lift" and summary["clips"][0]["side"] == "both"
     clip = load_hand_clip(out / "clip_00000.npz")
     assert clip.is_bimanual and clip.second_keypoints.shape == (T, 21, 3)
+
+
+@pytest.fixture(scope="module")
+def handover():
+    plan = plan_clip(5, 1, HANDOVER)
+    return (plan, *render_clip(plan, HANDOVER))
+
+
+def _still(T_world_a: np.ndarray, T_world_b: np.ndarray) -> np.ndarray:
+    """(T,) whether b is fixed in a's frame from each frame to the next (the last frame: False)."""
+    T_a_b = np.linalg.inv(T_world_a) @ T_world_b
+    return np.r_[np.all(np.abs(T_a_b[1:] - T_a_b[:-1]) < 1e-9, axis=(1, 2)), False]
+
+
+def test_handover_passes_the_bar_from_the_right_hand_to_the_left(handover):
+    plan, clip, truth = handover
+    assert clip.is_bimanual and clip.side == "right" and clip.second_side == "left" and truth.task == "handover"
+    assert list(truth.moved).count(True) == 1 and truth.moved[plan.target]
+    bar = truth.T_world_object[:, plan.target]
+    moving = np.r_[np.linalg.norm(bar[1:, :3, 3] - bar[:-1, :3, 3], axis=1) > 1e-9, False]  # toward the next frame
+    first, last = int(np.argmax(moving)), T - 1 - int(np.argmax(moving[::-1]))
+    assert 3 < first and last < T - 3  # at rest on the table at the start and the end
+    assert bar[:first + 1, 2, 3].max() - bar[0, 2, 3] < 1e-9 and abs(bar[-1, 2, 3] - bar[0, 2, 3]) < 1e-6
+    assert bar[:, 2, 3].max() - bar[0, 2, 3] > 0.07  # lifted by 10 to 15 cm
+    assert np.linalg.norm(bar[-1, :2, 3] - bar[0, :2, 3]) > 0.1  # put down elsewhere
+    held_right, held_left = _still(plan.T_world_hand, bar), _still(plan.second_T_world_hand, bar)
+    carried_right = np.flatnonzero(moving & held_right)  # frames the bar moves with each hand
+    carried_left = np.flatnonzero(moving & held_left)
+    assert not (moving & held_right & held_left).any()  # each moving frame has one holder
+    assert (moving <= (held_right | held_left)).all()
+    assert len(carried_right) > 3 and len(carried_left) > 3 and carried_right.max() < carried_left.min()
+    # while it holds the bar, each hand's palm stays on it, its fingers (closed as far as the table let them on
+    # the table) within a centimetre
+    model, rigs = _world(plan.layout, [plan.hand, plan.second_hand], H, W)
+    data = mujoco.MjData(model)
+    geom = model.geom(SCENE_PREFIX + plan.layout.objects[plan.target].name).id
+    adr = [int(model.joint(SCENE_PREFIX + o.name).qposadr[0]) for o in plan.layout.objects]
+    for rig, carried in zip(rigs, (carried_right, carried_left)):
+        for t in carried:
+            _set_state(model, data, rigs, plan, int(t), adr, forward=False)
+            for geoms, near_m in ((rig.palm_geoms, 0.005), *((g, 0.012) for g in rig.finger_geoms)):
+                assert min(mujoco.mj_geomDistance(model, data, int(g), geom, 0.1, None) for g in geoms) < near_m, t
+
+
+def test_handover_hands_keep_4_cm_apart_and_out_of_the_bar(handover):
+    plan, _, _ = handover
+    model, rigs = _world(plan.layout, [plan.hand, plan.second_hand], H, W)
+    data = mujoco.MjData(model)
+    geoms = [model.geom(SCENE_PREFIX + name).id for name in ("table", plan.layout.objects[plan.target].name)]
+    adr = [int(model.joint(SCENE_PREFIX + o.name).qposadr[0]) for o in plan.layout.objects]
+    for t in range(T):
+        _set_state(model, data, rigs, plan, t, adr, forward=False)
+        assert _hands_distance_m(model, data, rigs) > 0.04, t
+        assert min(mujoco.mj_geomDistance(model, data, int(g), other, 0.05, None)
+                   for rig in rigs for g in rig.geom_ids for other in geoms) > -0.003, t
+
+
+def test_handover_is_the_same_for_a_seed():
+    a, b = plan_clip(5, 1, HANDOVER), plan_clip(5, 1, HANDOVER)
+    for x, y in ((a.T_world_hand, b.T_world_hand), (a.second_T_world_hand, b.second_T_world_hand),
+                 (a.curl, b.curl), (a.second_curl, b.second_curl), (a.T_world_object, b.T_world_object)):
+        np.testing.assert_array_equal(x, y)
+    assert not np.array_equal(a.T_world_object, plan_clip(6, 1, HANDOVER).T_world_object)
