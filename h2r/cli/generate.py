@@ -50,7 +50,7 @@ def trajectory_path(streams_dir: str, bundle: StreamsBundle) -> Path | None:
 def run(args: argparse.Namespace) -> int:
     from h2r.conventions import FPS
     from h2r.formats.streams import load_streams
-    from h2r.formats.trajectory import load_trajectory
+    from h2r.formats.bimanual_trajectory import load_any_trajectory
     from h2r.formats.video import write_mp4
     from h2r.io import check_writable
     from h2r.pipeline import display_size, load_input
@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     check_writable(args.output)
     bundle = load_streams(args.streams)
     path = Path(args.trajectory) if args.trajectory else trajectory_path(args.streams, bundle)
-    trajectory = None if path is None else load_trajectory(path)
+    trajectory = None if path is None else load_any_trajectory(path)
     clip = load_input(args.clip, frames_on_disk=True)[1] if args.clip else None
     sampler = local_sampler(args.model, args.guidance)  # loads (and checks) the checkpoint
     if trajectory is None:

@@ -16,6 +16,7 @@ from h2r.formats.bimanual_trajectory import load_bimanual_trajectory
 from h2r.formats.hand_clip import HandClip, load_hand_clip, save_hand_clip
 from h2r.formats.streams import load_streams
 from h2r.formats.trajectory import report_path
+from h2r.formats.video import read_mp4
 from h2r.retarget_preview import HUMAN, LEGEND_PX, TILE_PX
 from h2r.robots.bimanual import load_bimanual
 from h2r.stages.retargeting import retarget_bimanual_clip, retargeter_for
@@ -119,6 +120,22 @@ def test_render_of_the_two_arm_trajectory_names_both_arms_and_sees_both_hands(sc
     for side in ("right", "left"):
         eef_parts = [k for k, link in enumerate(links) if link.startswith(side + "/") and is_eef[k]]
         assert ((bundle.eef_depth > 0) & np.isin(bundle.robot_seg, eef_parts)).sum() > 50, side
+
+
+def test_generate_reads_the_two_arm_trajectory_render_recorded(scene, retargeted, tmp_path):
+    from worldmodel.checkpoint import build_model, save_checkpoint
+    from worldmodel.config import TinyModelConfig, TrainConfig
+
+    clip, _ = scene
+    streams = tmp_path / "streams"
+    assert main(["render", str(retargeted / "traj.npz"), "--clip", str(clip), "-o", str(streams)]) == 0
+    model = save_checkpoint(tmp_path / "tiny", build_model(TinyModelConfig(frames=4, height=32, width=56, dim=32,
+                                                                            depth=1, heads=2)),
+                            TrainConfig(), step=0, code_version="test")
+    out = tmp_path / "generated.mp4"
+    assert main(["generate", str(streams), "--model", str(model), "--clip", str(clip), "-o", str(out),
+                 "--steps", "1"]) == 0
+    assert read_mp4(out)[0].shape == (FRAMES, H, W, 3)
 
 
 def test_a_two_arm_robot_yaml_is_recorded_by_its_path_so_render_finds_it(scene, tmp_path):
