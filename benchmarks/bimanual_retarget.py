@@ -3,9 +3,10 @@ and the solve's CPU time per clip, as ``h2r convert CLIP --robot bimanual_panda_
 
 Make the clips first (``h2r humansim -o DIR --clips 6 --seed 7 --tasks bimanual_lift``), then::
 
-    python benchmarks/bimanual_retarget.py DIR [--robot bimanual_panda_inspire]
+    python benchmarks/bimanual_retarget.py DIR [--robot bimanual_panda_inspire] [-o RESULTS.json]
 
-Writes ``benchmarks/results/bimanual_retarget.json``.
+Writes ``benchmarks/results/bimanual_retarget.json`` (``--tasks handover`` clips:
+``bimanual_retarget_handover.json``).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("clips", type=Path, help="folder of two-hand clips (h2r humansim --tasks bimanual_lift)")
     parser.add_argument("--robot", default="bimanual_panda_inspire")
+    parser.add_argument("-o", "--output", type=Path, default=RESULTS, help=f"results JSON (default {RESULTS})")
     args = parser.parse_args()
     pair = load_bimanual(args.robot)
     rows = []
@@ -56,8 +58,8 @@ def main() -> None:
              "arm_gap_min_mm": min(r["arm_gap_min_mm"] for r in rows),
              "solve_cpu_s_max": max(r["solve_cpu_s"] for r in rows)}
     print("worst:", json.dumps(worst))
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps({"robot": args.robot, "clips_dir": str(args.clips), "clips": rows,
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps({"robot": args.robot, "clips_dir": str(args.clips), "clips": rows,
                                    "worst": worst}, indent=2) + "\n")
 
 

@@ -24,7 +24,7 @@ from retarget.objective import PINCH_EPS_M2, FrameObjective
 from retarget.per_frame import PerFrameSolver
 from retarget.placement import UP_CAM
 from retarget.report import summary
-from retarget.retargeter import MODES, ObservedHand, Retargeter
+from retarget.retargeter import MODES, ObservedHand, Retargeter, placement_frames
 from retarget.spec import SIDES, RetargetSpec
 from retarget.targets import HandTargets
 from retarget.trajectory import SOLVED, TrajectorySolver
@@ -345,21 +345,35 @@ class BimanualRetargeter:
     def place(self, observed: dict[str, ObservedHand], up_cam: np.ndarray = UP_CAM,
               table_height_m: float | None = None) -> dict[str, np.ndarray]:
         """Both bases, upright on one plane: the pair of each arm's candidate poses with the lowest summed
-        quick-fit cost whose arms, at rest, clear ``min_distance_m + margin_m``. Without ``table_height_m`` the
-        plane is the mean height of each arm's own best pose."""
+        quick-fit cost whose arms clear ``min_distance_m + margin_m`` at rest and in their quick fits (frames both
+        hands show); when no pair clears it in the fits, the pair that comes closest to it among those clear at
+        rest. Without ``table_height_m`` the plane is the mean height of each arm's own best pose."""
         up = np.asarray(up_cam, float) / np.linalg.norm(up_cam)
+        both = observed["right"].valid & observed["left"].valid
+        frames = {side: placement_frames(both if both.any() else observed[side].valid) for side in SIDES}
         if table_height_m is None:
-            best = [self.arms[side].placement_candidates(observed[side], up_cam) for side in SIDES]
+            best = [self.arms[side].placement_candidates(observed[side], up_cam, frames=frames[side])[:2]
+                    for side in SIDES]
             table_height_m = float(np.mean([c[int(np.argmin(k))][:3, 3] @ up for c, k in best]))
-        (poses_r, cost_r), (poses_l, cost_l) = (self.arms[side].placement_candidates(observed[side], up_cam,
-                                                                                      table_height_m)
-                                                for side in SIDES)
+        (poses_r, cost_r, fit_r), (poses_l, cost_l, fit_l) = (
+            self.arms[side].placement_candidates(observed[side], up_cam, table_height_m, frames[side])
+            for side in SIDES)
         need = self.config.min_distance_m + self.config.margin_m
         rest = np.concatenate([self.arms[side].spec.q_rest for side in SIDES])[None]  # (1, nq)
         order = np.argsort(np.add.outer(cost_r, cost_l), axis=None)
+        clear_at_rest = []
         for flat in order:
             i, j = np.unravel_index(flat, (len(cost_r), len(cost_l)))
-            if self.min_gaps(rest, _pose_in(poses_r[i], poses_l[j]))[0] > need:
+            T_right_left = _pose_in(poses_r[i], poses_l[j])
+            if self.min_gaps(rest, T_right_left)[0] <= need:
+                continue
+            if not both.any():
                 return {"right": poses_r[i], "left": poses_l[j]}
-        raise RetargetError("no placement keeps the two arms apart at rest; pass both base poses (--base-pose)")
-
+            moving_gap = float(self.min_gaps(np.concatenate([fit_r[i], fit_l[j]], axis=1), T_right_left).min())
+            if moving_gap > need:
+                return {"right": poses_r[i], "left": poses_l[j]}
+            clear_at_rest.append((moving_gap, i, j))
+        if not clear_at_rest:
+            raise RetargetError("no placement keeps the two arms apart at rest; pass both base poses (--base-pose)")
+        _, i, j = max(clear_at_rest)
+        return {"right": poses_r[i], "left": poses_l[j]}

@@ -29,6 +29,12 @@ PLACEMENT_ITERATIONS = 30
 MAX_KEYPOINT_M = 5.0  # keypoints farther than this from the camera are almost surely millimetres
 
 
+
+def placement_frames(valid: np.ndarray) -> np.ndarray:
+    """Up to ``PLACEMENT_FRAMES`` frames spread over the ``valid (T,)`` ones: those a placement fits."""
+    visible = np.flatnonzero(valid)
+    return visible[np.linspace(0, len(visible) - 1, min(PLACEMENT_FRAMES, len(visible))).astype(int)]
+
 @dataclass(frozen=True)
 class ObservedHand:
     """A clip's hand as one robot sees it: keypoints on the robot's side, palm poses, scale, warnings so far."""
@@ -127,7 +133,7 @@ class Retargeter:
         start = time.perf_counter()
         hand = self.observe(keypoints, fps, side, bool(objects))
         if T_cam_base is None and self.spec.has_arm:
-            candidates, costs = self.placement_candidates(hand, up_cam, table_height_m)
+            candidates, costs, _ = self.placement_candidates(hand, up_cam, table_height_m)
             T_cam_base = candidates[int(np.argmin(costs))]
         T_cam_base = self._base_pose(hand, T_cam_base)
         targets, unreachable = self.targets(hand, T_cam_base, objects)
@@ -193,15 +199,16 @@ class Retargeter:
         return targets, unreachable
 
     def placement_candidates(self, hand: ObservedHand, up_cam: np.ndarray = UP_CAM,
-                             table_height_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """``(T_cam_base (N, 4, 4), cost (N,))``: candidate base poses and the cost of a quick per-frame fit of a
-        few of the hand's frames from each (velocity limits scaled to the frames' spacing)."""
-        visible = np.flatnonzero(hand.valid)
-        frames = visible[np.linspace(0, len(visible) - 1, min(PLACEMENT_FRAMES, len(visible))).astype(int)]
+                             table_height_m: float | None = None,
+                             frames: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(T_cam_base (N, 4, 4), cost (N,), q (N, F, nq))``: candidate base poses, the cost of a quick per-frame
+        fit of a few of the hand's frames from each (velocity limits scaled to the frames' spacing) and that fit.
+        ``frames`` (F,) picks the frames (default ``placement_frames``)."""
+        frames = placement_frames(hand.valid) if frames is None else frames
         spacing_s = max(float(np.diff(frames).max()) if len(frames) > 1 else 1.0, 1.0) / hand.fps
         sub_valid = np.ones(len(frames), dtype=bool)
         candidates = candidate_base_poses(hand.T_cam_palm, hand.valid, self.workspace, up_cam, table_height_m)
-        costs = []
+        costs, fits = [], []
         for T_cam_base in candidates:
             targets = hand_targets(hand.keypoints[frames], hand.T_cam_palm[frames], sub_valid, T_cam_base, self.spec,
                                    self.config, hand.scale.value, hand.mirror_fingers)
@@ -209,7 +216,8 @@ class Retargeter:
                                      self.config.previous, PLACEMENT_ITERATIONS, self.config.tolerance,
                                      first_frame_starts=1)
             costs.append(self.per_frame.total_cost(q, targets))
-        return candidates, np.array(costs)
+            fits.append(q)
+        return candidates, np.array(costs), np.array(fits)
 
     def _base_pose(self, hand: ObservedHand, T_cam_base: np.ndarray | None) -> np.ndarray:
         """``T_cam_base`` checked, or for a hand without an arm, the pose that holds the palm at the first frame's."""

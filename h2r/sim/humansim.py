@@ -490,7 +490,7 @@ def _handover_keys(obj: SceneObject, hands: tuple[HandModel, HandModel], fitters
     place = (centre, rng.uniform(-0.3, 0.3), put_down)
     relaxed = np.full(5, 0.25)
     open_right, open_left = (np.r_[g.curl[0], np.full(4, -0.15)] for g in grasps)  # the thumb along the bar
-    at = (0.0, 0.15, 0.23, 0.29, 0.37, 0.46, 0.53, 0.58, 0.63, 0.76, 0.86, 0.92, 1.0)
+    at = (0.0, 0.17, 0.24, 0.29, 0.41, 0.49, 0.55, 0.60, 0.66, 0.80, 0.88, 0.93, 1.0)  # wrists under ~0.5 m/s
     (g_right, g_left), (pre_right, pre_left) = grasps, pres
     right_air = _about_vertical(g_right.T_world_hand, *air)
     right_away = _translated(right_air, 0.07 * g_right.backoff + 0.06 * right + 0.05 * actor)

@@ -139,3 +139,18 @@ def test_cli_hand_count_mismatch_gets_one_line_and_exit_2(tmp_path, capsys, two_
     assert code == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
     assert all(needle in err for needle in needles), err
     assert not (tmp_path / "q.npz").exists()
+
+
+def test_a_handover_is_placed_so_that_the_arms_pass_each_other_on_target():
+    """Bases clear at rest can still cross the arms once they move (they would then trade wrist accuracy for
+    clearance): the placement checks the gap along its quick fits too."""
+    from h2r.pipeline import ConvertConfig, retarget_stage
+    from h2r.sim.humansim import HumanSimConfig, plan_clip, render_clip
+
+    cfg = HumanSimConfig(height=64, width=112, n_frames=81, tasks=("handover",))
+    clip, _ = render_clip(plan_clip(5, 1, cfg), cfg)
+    _, report = retarget_stage(clip, ConvertConfig(robot="bimanual_panda_inspire"))
+    for side in ("right", "left"):
+        assert report[side]["wrist_pos_err_mm"]["max"] < 5.0 and report[side]["wrist_rot_err_deg"]["max"] < 3.0, side
+        assert report[side]["joint_limit_violations"] == report[side]["velocity_limit_violations"] == 0
+    assert report["arm_gap_mm"]["min"] > 20.0 and report["frames_below_min_gap"] == 0
