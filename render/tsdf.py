@@ -3,6 +3,13 @@
 The hand (and anything else masked) is left out of the fusion, so the fused scene model is the static
 scene; other frames fill in what the hand hides in one view. The fused surface is rendered unlit from
 every camera pose of the clip; pixels the model never saw are filled by the inpainter.
+
+The static scene is the scene as first seen (as the fixed camera's clean plate is, `render.static`): where a
+frame disagrees with an earlier one about what is free space, the scene changed there (the hand moved an object),
+and the later frame's pixels are left out. A pixel of frame t is a change when its point lay in front of what an
+earlier frame saw along the same line of sight (an object moved in), or when an earlier frame's surface point
+lies in front of what frame t sees there (an object moved away; a static surface in front would be seen by t).
+Static surfaces that only a later view reveals still fuse: occlusion alone is no disagreement.
 """
 
 from __future__ import annotations
@@ -32,6 +39,13 @@ class TSDFConfig:
     """Voxels seen by fewer frames than this are dropped from the surface."""
     block_count: int = 20_000
     """Initial capacity of the sparse voxel-block hash map (8^3 voxels per block); it grows as needed."""
+    change_tolerance_m: float | None = 0.02
+    """Depth disagreement with an earlier frame that marks a pixel as a scene change (module docstring); None
+    fuses every unmasked pixel."""
+    change_references: int = 6
+    """Earlier frames each frame is checked against (spread over the frames before it, the first included)."""
+    change_width_px: int = 240
+    """Wider frames are checked for changes at a stride that brings them to about this width."""
 
     def __post_init__(self) -> None:
         if not 0 < self.voxel_m < self.truncation_m:
@@ -48,11 +62,56 @@ def _check_frames(rgb: np.ndarray, depth_m: np.ndarray, T_world_cam: np.ndarray,
         raise RenderError(f"T_world_cam must be (T, 4, 4) = {(T, 4, 4)} finite poses, got {T_world_cam.shape}")
 
 
+def _points_world(depth_m: np.ndarray, T_world_cam: np.ndarray, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """``(N, 3)`` world points of the pixels with depth > 0 and their ``(N,)`` flat pixel indices."""
+    index = np.flatnonzero(depth_m > 0)
+    v, u = np.divmod(index, camera.width)
+    z = depth_m.reshape(-1)[index]
+    K = camera.K
+    p_cam = np.stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z], axis=1)
+    return p_cam @ T_world_cam[:3, :3].T + T_world_cam[:3, 3], index
+
+
+def _seen_from(points_world: np.ndarray, T_world_cam: np.ndarray, depth_m: np.ndarray,
+               camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For world points: ``(N,)`` whether they project into a pixel of the view with depth, that pixel's flat
+    index, and the points' depth minus the depth the view saw there (negative: the point is in front of it)."""
+    T_cam_world = np.linalg.inv(T_world_cam)
+    p = points_world @ T_cam_world[:3, :3].T + T_cam_world[:3, 3]
+    z = p[:, 2]
+    K, H, W = camera.K, camera.height, camera.width
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.rint(K[0, 0] * p[:, 0] / z + K[0, 2])
+        v = np.rint(K[1, 1] * p[:, 1] / z + K[1, 2])
+    inside = (z > 0) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
+    pixel = np.where(inside, v * W + u, 0).astype(np.int64)
+    seen = depth_m.reshape(-1)[pixel]
+    ok = inside & (seen > 0)
+    return ok, pixel, z - seen
+
+
+def scene_changes(depth_m: np.ndarray, T_world_cam: np.ndarray, camera: Camera, tolerance_m: float,
+                  references: int) -> np.ndarray:
+    """``(T, H, W)`` bool: the pixels of each frame that disagree with an earlier frame about free space (module
+    docstring); ``depth_m (T, H, W)`` is 0 where unknown or masked."""
+    T, H, W = depth_m.shape
+    changed = np.zeros((T, H * W), dtype=bool)
+    points = [_points_world(d, pose, camera) for d, pose in zip(depth_m, T_world_cam)]
+    for t in range(1, T):
+        for s in np.unique(np.linspace(0, t - 1, min(references, t)).round().astype(int)):
+            ok, _, ahead = _seen_from(points[t][0], T_world_cam[s], depth_m[s], camera)
+            changed[t, points[t][1][ok & (ahead < -tolerance_m)]] = True  # t's point was free space at s
+            ok, pixel, ahead = _seen_from(points[s][0], T_world_cam[t], depth_m[t], camera)
+            changed[t, pixel[ok & (ahead < -tolerance_m)]] = True  # s's surface is free space at t
+    return changed.reshape(T, H, W)
+
+
 def fuse_tsdf(rgb: np.ndarray, depth_m: np.ndarray, T_world_cam: np.ndarray, camera: Camera,
               hand_mask: np.ndarray | None = None, config: TSDFConfig = TSDFConfig()) -> MeshPart:
     """Fuse RGB-D frames ``(T,H,W,3)``/``(T,H,W)`` seen from ``T_world_cam (T,4,4)`` into a coloured mesh.
 
-    The mesh is in the world frame; ``hand_mask (T,H,W)`` pixels are excluded from the fusion.
+    The mesh is in the world frame; ``hand_mask (T,H,W)`` pixels and scene changes (`scene_changes`) are excluded
+    from the fusion.
     """
     rgb, depth_m, T_world_cam = np.asarray(rgb), np.asarray(depth_m, np.float32), np.asarray(T_world_cam, float)
     _check_frames(rgb, depth_m, T_world_cam, camera)
@@ -61,6 +120,13 @@ def fuse_tsdf(rgb: np.ndarray, depth_m: np.ndarray, T_world_cam: np.ndarray, cam
         if np.shape(hand_mask) != depth.shape:
             raise RenderError(f"hand_mask must be (T, H, W) = {depth.shape}, got {np.shape(hand_mask)}")
         depth = np.where(dilate(np.asarray(hand_mask, bool), config.mask_dilate_px), 0.0, depth).astype(np.float32)
+    if config.change_tolerance_m is not None:
+        k = max(1, round(camera.width / config.change_width_px))  # checked on every k-th pixel, then spread back
+        coarse = Camera(np.diag([1 / k, 1 / k, 1.0]) @ camera.K, -(-camera.height // k), -(-camera.width // k))
+        changed = scene_changes(depth[:, ::k, ::k], T_world_cam, coarse, config.change_tolerance_m,
+                                config.change_references)
+        changed = changed.repeat(k, axis=1).repeat(k, axis=2)[:, :camera.height, :camera.width]
+        depth = np.where(dilate(changed, config.mask_dilate_px + k // 2), 0.0, depth).astype(np.float32)
     import open3d as o3d  # slow to import; only moving-camera clips need it
 
     f32 = o3d.core.float32

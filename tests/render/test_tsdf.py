@@ -21,10 +21,10 @@ def _coloured(mesh: trimesh.Trimesh, name: str) -> MeshPart:
     return MeshPart(name, vertices, faces, np.clip(rgb, 0, 255).astype(np.uint8))
 
 
-def _scene() -> MeshPart:
+def _scene(block_at: tuple[float, float, float] = (0.1, 0.19, 0.1)) -> MeshPart:
     floor = trimesh.creation.box((3.0, 0.02, 2.4), trimesh.transformations.translation_matrix([0, 0.3, 0]))
     wall = trimesh.creation.box((3.0, 1.8, 0.02), trimesh.transformations.translation_matrix([0, -0.6, 0.6]))
-    block = trimesh.creation.box((0.25, 0.2, 0.25), trimesh.transformations.translation_matrix([0.1, 0.19, 0.1]))
+    block = trimesh.creation.box((0.25, 0.2, 0.25), trimesh.transformations.translation_matrix(block_at))
     parts = [_coloured(m, "x") for m in (floor, wall, block)]
     offsets = np.cumsum([0] + [len(p.vertices) for p in parts])
     return MeshPart("scene", np.concatenate([p.vertices for p in parts]),
@@ -81,6 +81,31 @@ def test_tsdf_static_view_matches_held_out_truth() -> None:
         assert psnr >= 25.0, psnr
         assert np.median(np.abs(scene_depth[t] - true_depth[t])) < 0.01
         assert (static_rgb[t].min(-1) > 240).mean() < 1e-3  # the white 'hand' was not fused
+
+
+def test_an_object_moved_during_the_clip_stays_where_it_was_first_seen() -> None:
+    """Halfway through, the block moves 0.4 m to the side: the fused scene is the scene as first seen (the block
+    at its start, the floor where it went), as the clean plate of a fixed camera is; fusing every pixel leaves a
+    ghost where it went."""
+    start, moved = (-0.25, 0.19, 0.1), (0.2, 0.19, 0.1)
+    poses = _trajectory(np.linspace(-0.5, 0.5, 12))
+    rgb, depth = [], []
+    for t, T in enumerate(poses):
+        c, d, _ = _render([_scene(start if t < 6 else moved)], T[None])
+        rgb.append(c[0]), depth.append(d[0])
+    rgb, depth = np.stack(rgb), np.stack(depth)
+    held_out = _trajectory(np.array([0.05]))
+    true_rgb, true_depth, _ = _render([_scene(start)], held_out)
+    _, moved_depth, _ = _render([_scene(moved)], held_out)
+    went = np.abs(moved_depth[0] - true_depth[0]) > 0.05  # where the moved block shows in the held-out view
+    errors = {}
+    for tolerance in (0.02, None):
+        config = TSDFConfig(voxel_m=0.01, truncation_m=0.04, change_tolerance_m=tolerance)
+        static_rgb, scene_depth = render_scene(fuse_tsdf(rgb, depth, poses, CAMERA, config=config), held_out, CAMERA)
+        errors[tolerance] = float(np.median(np.abs(scene_depth[0] - true_depth[0])[went]))
+        if tolerance is not None:
+            assert peak_signal_noise_ratio(true_rgb[0], static_rgb[0]) >= 25.0
+    assert errors[0.02] < 0.01 < errors[None], errors
 
 
 def test_tsdf_bad_input_raises() -> None:
