@@ -9,6 +9,8 @@ frame disagrees with an earlier one about what is free space, the scene changed 
 and the later frame's pixels are left out. A pixel of frame t is a change when its point lay in front of what an
 earlier frame saw along the same line of sight (an object moved in), or when an earlier frame's surface point
 lies in front of what frame t sees there (an object moved away; a static surface in front would be seen by t).
+Each comparison is with the nearest surface seen around the pixel (3x3), so that a point projected across a depth
+edge is no change.
 Static surfaces that only a later view reveals still fuse: occlusion alone is no disagreement.
 """
 
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from render.camera import Camera
@@ -72,10 +75,17 @@ def _points_world(depth_m: np.ndarray, T_world_cam: np.ndarray, camera: Camera) 
     return p_cam @ T_world_cam[:3, :3].T + T_world_cam[:3, 3], index
 
 
-def _seen_from(points_world: np.ndarray, T_world_cam: np.ndarray, depth_m: np.ndarray,
+def _nearest(depth_m: np.ndarray) -> np.ndarray:
+    """``(H, W)`` the nearest known depth in each pixel's 3x3 neighbourhood (inf where none is known)."""
+    known = np.where(depth_m > 0, depth_m, np.inf).astype(np.float32)
+    return cv2.erode(known, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_REPLICATE)
+
+
+def _seen_from(points_world: np.ndarray, T_world_cam: np.ndarray, depth_m: np.ndarray, nearest_m: np.ndarray,
                camera: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For world points: ``(N,)`` whether they project into a pixel of the view with depth, that pixel's flat
-    index, and the points' depth minus the depth the view saw there (negative: the point is in front of it)."""
+    index, and the points' depth minus the nearest depth the view saw around that pixel (`_nearest`; negative:
+    the point is in front of everything seen there, so a projection rounded across a depth edge is no change)."""
     T_cam_world = np.linalg.inv(T_world_cam)
     p = points_world @ T_cam_world[:3, :3].T + T_cam_world[:3, 3]
     z = p[:, 2]
@@ -85,9 +95,8 @@ def _seen_from(points_world: np.ndarray, T_world_cam: np.ndarray, depth_m: np.nd
         v = np.rint(K[1, 1] * p[:, 1] / z + K[1, 2])
     inside = (z > 0) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
     pixel = np.where(inside, v * W + u, 0).astype(np.int64)
-    seen = depth_m.reshape(-1)[pixel]
-    ok = inside & (seen > 0)
-    return ok, pixel, z - seen
+    ok = inside & (depth_m.reshape(-1)[pixel] > 0)
+    return ok, pixel, z - nearest_m.reshape(-1)[pixel]
 
 
 def scene_changes(depth_m: np.ndarray, T_world_cam: np.ndarray, camera: Camera, tolerance_m: float,
@@ -97,11 +106,12 @@ def scene_changes(depth_m: np.ndarray, T_world_cam: np.ndarray, camera: Camera, 
     T, H, W = depth_m.shape
     changed = np.zeros((T, H * W), dtype=bool)
     points = [_points_world(d, pose, camera) for d, pose in zip(depth_m, T_world_cam)]
+    nearest = [_nearest(d) for d in depth_m]
     for t in range(1, T):
         for s in np.unique(np.linspace(0, t - 1, min(references, t)).round().astype(int)):
-            ok, _, ahead = _seen_from(points[t][0], T_world_cam[s], depth_m[s], camera)
+            ok, _, ahead = _seen_from(points[t][0], T_world_cam[s], depth_m[s], nearest[s], camera)
             changed[t, points[t][1][ok & (ahead < -tolerance_m)]] = True  # t's point was free space at s
-            ok, pixel, ahead = _seen_from(points[s][0], T_world_cam[t], depth_m[t], camera)
+            ok, pixel, ahead = _seen_from(points[s][0], T_world_cam[t], depth_m[t], nearest[t], camera)
             changed[t, pixel[ok & (ahead < -tolerance_m)]] = True  # s's surface is free space at t
     return changed.reshape(T, H, W)
 

@@ -8,7 +8,7 @@ import trimesh
 from skimage.metrics import peak_signal_noise_ratio
 
 from render import Camera, MeshPart, Rasterizer, RenderError
-from render.tsdf import TSDFConfig, fuse_tsdf, render_scene
+from render.tsdf import TSDFConfig, fuse_tsdf, render_scene, scene_changes
 
 H, W = 120, 160
 CAMERA = Camera(np.array([[150.0, 0, 79.5], [0, 150, 59.5], [0, 0, 1]]), H, W)
@@ -106,6 +106,15 @@ def test_an_object_moved_during_the_clip_stays_where_it_was_first_seen() -> None
         if tolerance is not None:
             assert peak_signal_noise_ratio(true_rgb[0], static_rgb[0]) >= 25.0
     assert errors[0.02] < 0.01 < errors[None], errors
+
+
+def test_a_still_scene_seen_by_a_moving_camera_has_no_changes() -> None:
+    """Depth edges (the block's outline, the wall's top) are no change: a point projected across an edge is
+    compared with the nearest surface around its pixel."""
+    poses = _trajectory(np.linspace(-0.5, 0.5, 12))
+    _, depth, _ = _render([_scene()], poses)
+    changed = scene_changes(depth, poses, CAMERA, tolerance_m=0.02, references=6)
+    assert changed[depth > 0].mean() < 1e-3, changed[depth > 0].mean()
 
 
 def test_tsdf_bad_input_raises() -> None:
