@@ -62,12 +62,10 @@ def fit_frames(clip: HandClip, trajectory: Trajectory, robot: Robot, hand_scale:
                report: dict | None = None) -> tuple[list[FrameFit], float]:
     """Every frame's `FrameFit`, and the hand scale. ``hand_scale``: the one the fit was given (``--hand-scale``);
     None: fitted to the clip, as the retargeter fits it. ``report``: the fit's own (one arm's), when at hand: its
-    hand scale and how it mirrored the hand (only the fingers, with the grasp terms on) are taken from it, not found
-    again."""
+    hand scale is taken from it, not found again."""
     config = None if hand_scale is None else default_config(robot, hand_scale=hand_scale)
     retargeter = retargeter_for(robot, config)  # the fit's own, cached
-    fingers_only = report is not None and report["grasp"]["enabled"]
-    hand = retargeter.observe(keypoints_in_first_camera(clip), clip.fps, clip.side, fingers_only)
+    hand = retargeter.observe(keypoints_in_first_camera(clip), clip.fps, clip.side)
     scale = hand.scale.value if report is None else report["hand_scale"]["value"]
     targets = hand_targets(hand.keypoints, hand.T_cam_palm, hand.valid, trajectory.T_cam_base, retargeter.spec,
                            retargeter.config, scale, hand.mirror_fingers)

@@ -39,7 +39,7 @@ def placement_frames(valid: np.ndarray) -> np.ndarray:
 class ObservedHand:
     """A clip's hand as one robot sees it: keypoints on the robot's side, palm poses, scale, warnings so far."""
 
-    keypoints: np.ndarray  # (T, 21, 3) camera frame, metres, NaN = unseen (mirrored to the robot's side)
+    keypoints: np.ndarray  # (T, 21, 3) camera frame, metres, NaN = unseen
     fps: float
     T_cam_palm: np.ndarray  # (T, 4, 4), NaN where not valid
     valid: np.ndarray  # (T,) bool: every keypoint the robot needs is seen
@@ -99,7 +99,8 @@ class Retargeter:
         return self._grasp_solvers
 
     def hand_scale(self, keypoints: np.ndarray, T_cam_palm: np.ndarray, valid: np.ndarray) -> HandScale:
-        """The config's scale if given, else the one fitted to the clip's hand, else the spec's."""
+        """The config's scale if given, else the one fitted to the clip's hand (of the robot's side), else the
+        spec's."""
         hand = measure_hand(keypoints, T_cam_palm, valid)
         if self.config.hand_scale is not None:
             return HandScale(self.config.hand_scale, "given", None if hand is None else hand.length_m)
@@ -124,14 +125,13 @@ class Retargeter:
 
         ``T_cam_base`` places the robot; ``None`` chooses it from the wrist trajectory, upright along
         ``up_cam`` (camera frame) and, given ``table_height_m`` (``up_cam · p`` on a table), standing on it.
-        ``objects`` (same camera frame) turn on the grasp terms (:mod:`retarget.grasp`); with them a hand of the
-        other side drives the robot hand in place (its fingers mirrored) instead of mirroring the whole motion,
-        so that the robot stays at the objects.
+        ``objects`` (same camera frame) turn on the grasp terms (:mod:`retarget.grasp`). A hand of the other side
+        than the robot's drives the robot hand in place (`observe`).
         """
         if mode not in MODES:
             raise RetargetError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
         start = time.perf_counter()
-        hand = self.observe(keypoints, fps, side, bool(objects))
+        hand = self.observe(keypoints, fps, side)
         if T_cam_base is None and self.spec.has_arm:
             candidates, costs, _ = self.placement_candidates(hand, up_cam, table_height_m)
             T_cam_base = candidates[int(np.argmin(costs))]
@@ -152,24 +152,20 @@ class Retargeter:
         report["grasp"] = self.reporter.grasp_report(q, targets, [o.name for o in objects], self.config)
         return RetargetResult(q=q, T_cam_base=T_cam_base, report=report)
 
-    def observe(self, keypoints: np.ndarray, fps: float, side: str, mirror_fingers_only: bool = False) -> ObservedHand:
-        """The clip's hand as this robot sees it (mirrored to the robot's side if need be), its palm poses and
-        scale; one-line errors for bad input. ``mirror_fingers_only``: a hand of the other side keeps its place
-        and only its fingers are mirrored (grasping objects)."""
+    def observe(self, keypoints: np.ndarray, fps: float, side: str) -> ObservedHand:
+        """The clip's hand as this robot sees it, its palm poses and scale; one-line errors for bad input. A hand of
+        the other side keeps its place (the robot's palm takes its palm's pose, so the robot acts where the human
+        did) and only its fingers are mirrored onto the robot's hand."""
         if side not in SIDES:
             raise RetargetError(f"unknown side {side!r}; choose 'right' or 'left'")
         if not fps > 0:
             raise RetargetError(f"fps is {fps}; it must be positive")
         keypoints = check_keypoints(keypoints)
         warnings: list[str] = []
-        mirror_fingers = self.spec.side is not None and side != self.spec.side and mirror_fingers_only
+        mirror_fingers = self.spec.side is not None and side != self.spec.side
         if mirror_fingers:
-            warnings.append(f"a {side} hand drives a {self.spec.side} robot hand in place (the clip has object "
-                            "geometry): the palm follows the hand, the fingers are mirrored")
-        elif self.spec.side is not None and side != self.spec.side:
-            warnings.append(f"a {side} hand drives a {self.spec.side} robot hand: the motion is mirrored "
-                            "across the camera's y-z plane")
-            keypoints, side = mirror_keypoints(keypoints), self.spec.side
+            warnings.append(f"a {side} hand drives a {self.spec.side} robot hand in place: the palm follows the hand, "
+                            "the fingers are mirrored")
         T_cam_palm, valid = palm_poses(keypoints, side)
         used = list(self.spec.fingertip_keypoints) + list(self.spec.intermediate_keypoints)
         valid &= np.isfinite(keypoints[:, used]).all(axis=(1, 2))
@@ -178,7 +174,11 @@ class Retargeter:
             raise RetargetError(f"no frame shows every keypoint this robot needs ({', '.join(map(str, needed))})")
         if (~valid).any():
             warnings.append(f"{int((~valid).sum())} of {len(valid)} frames have no hand; bridged by smoothness")
-        scale = self.hand_scale(keypoints, T_cam_palm, valid)
+        if mirror_fingers:  # the hand's shape measured as the robot's side sees it: its mirror image
+            mirrored = mirror_keypoints(keypoints)
+            scale = self.hand_scale(mirrored, palm_poses(mirrored, self.spec.side)[0], valid)
+        else:
+            scale = self.hand_scale(keypoints, T_cam_palm, valid)
         return ObservedHand(keypoints, fps, T_cam_palm, valid, scale, mirror_fingers, warnings)
 
     def targets(self, hand: ObservedHand, T_cam_base: np.ndarray, objects: Sequence[ObjectGeometry] = ()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from retarget.errors import RetargetError
-from retarget.hand_frame import mirror_keypoints
+from retarget.hand_frame import FLIP_Y, palm_poses
 from retarget.placement import pose_from_xyz_rpy
 from retarget.retargeter import Retargeter
 from retarget.spec import RetargetConfig
@@ -73,11 +73,19 @@ def test_automatic_placement_reaches_the_clip(retargeter, clip):
     assert np.allclose(result.T_cam_base[:3, 2], [0.0, -1.0, 0.0]), "the base stands upright in the camera"
 
 
-def test_left_clip_on_a_right_robot_is_mirrored_with_a_warning(retargeter, clip):
-    result = retargeter.retarget(mirror_keypoints(clip), FPS, "left", T_cam_base=T_CAM_BASE)
+def test_left_clip_on_a_right_robot_acts_in_place_with_mirrored_fingers(retargeter, clip):
+    """A left hand drives the right robot hand where the hand is, its fingers mirrored: a left hand made from the
+    right clip by mirroring each frame's keypoints in its own palm plane (same wrist, same palm pose) gives the
+    right clip's solve. (Mirroring the whole motion across the image, as before, puts the wrist elsewhere.)"""
+    T_cam_palm, _ = palm_poses(clip, "right")
+    R, wrist = T_cam_palm[:, :3, :3], clip[:, [0]]  # (T, 3, 3), (T, 1, 3)
+    local = np.einsum("tji,tkj->tki", R, clip - wrist)  # (T, 21, 3) in the palm frame
+    left = wrist + np.einsum("tij,tkj->tki", R, local @ FLIP_Y)
+    result = retargeter.retarget(left, FPS, "left", T_cam_base=T_CAM_BASE)
     direct = retargeter.retarget(clip, FPS, "right", T_cam_base=T_CAM_BASE)
-    assert any("mirrored" in w for w in result.report["warnings"])
-    assert np.abs(result.q - direct.q).max() < 1e-6
+    assert any("in place" in w for w in result.report["warnings"])
+    assert result.report["hand_scale"]["value"] == direct.report["hand_scale"]["value"]
+    assert np.abs(result.q - direct.q).max() < 1e-3
 
 
 @pytest.mark.parametrize("keypoints, message", [
