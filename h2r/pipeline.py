@@ -84,6 +84,8 @@ class ConvertConfig:
     steps: int | None = None
     """Sampling steps (None: the model's default)."""
     seed: int = 0
+    carry: bool = False
+    """Give the world model the decided carry as its static context (`h2r.stages.carry`; ``--carry``)."""
 
     def __post_init__(self) -> None:
         if self.steps is not None and self.steps < 1:
@@ -226,7 +228,7 @@ def convert(input_path: str | os.PathLike, out_dir: str | os.PathLike, cfg: Conv
             progress("generate", None)
             bundle = load_streams(tmp / STREAMS)  # the world model samples the whole clip at once
             video, generation = timed("generate", generate_stage, bundle, trajectory, clip, model_path, cfg.steps,
-                                      cfg.seed, sampler, robot)
+                                      cfg.seed, sampler, robot, cfg.carry)
             warnings += generation["warnings"]
             write_mp4(tmp / ROBOT_VIDEO, display_size(video), trajectory.fps)
             panels = [np.asarray(clip.rgb), bundle.robot_rgb, composite_video(bundle), video]

@@ -55,13 +55,14 @@ AGGREGATE = ("mean over clips of the per-clip values (clips where the metric is 
 @dataclass(frozen=True)
 class ScoreConfig:
     """What to score with: the robot, the grasp terms (``--grasp``: on), the world model (None: no ``model``
-    method) and its sampling."""
+    method) and its sampling (``carry``: from the decided carry, as ``h2r convert --carry``)."""
 
     robot: str = DEFAULT_ROBOT
     grasp: bool = False
     model: str | None = None
     steps: int | None = None
     seed: int = 0
+    carry: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,12 +145,14 @@ def score_clip(path: str | os.PathLike, cfg: ScoreConfig) -> ClipScore:
     start = time.perf_counter()
     _, clip = load_input(path)
     truth = load_scene_truth(path, clip)
-    convert_cfg = ConvertConfig(robot=cfg.robot, grasp=cfg.grasp, model=cfg.model, steps=cfg.steps, seed=cfg.seed)
+    convert_cfg = ConvertConfig(robot=cfg.robot, grasp=cfg.grasp, model=cfg.model, steps=cfg.steps, seed=cfg.seed,
+                                carry=cfg.carry)
     trajectory, retarget_report = retarget_stage(clip, convert_cfg, source=path)
     bundle = render_stage(trajectory, clip)
     videos = {}
     if cfg.model is not None:
-        videos["model"], _ = generate_stage(bundle, trajectory, clip, cfg.model, cfg.steps, cfg.seed)
+        videos["model"], _ = generate_stage(bundle, trajectory, clip, cfg.model, cfg.steps, cfg.seed,
+                                            carry=convert_cfg.carry)
     videos.update(static=bundle.static_rgb, composite=composite_video(bundle), overlay=overlay_video(clip, bundle))
     gt = render_ground_truth(clip, truth, trajectory)
     object_px = object_pixels(gt, truth.moved)

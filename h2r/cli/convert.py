@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from h2r.cli._common import SIDES, nonnegative_int, parse_size, positive_int, print_json, progress_bar
+from h2r.cli.generate import add_carry_option
 from h2r.cli.retarget import MODES, add_grasp_option, add_hand_scale_option, arm_lines, base_poses, pose_tuple
 from h2r.conventions import DEFAULT_ROBOT
 
@@ -50,6 +51,7 @@ def add_conversion_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", help="world-model checkpoint (default: the one shipped in checkpoints/default)")
     p.add_argument("--steps", type=positive_int, help="sampling steps (default: the model's)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="sampling seed (default 0)")
+    add_carry_option(p)
     p.add_argument("--side", choices=SIDES, default="right", metavar="SIDE",
                    help="videos only: which hand (%(choices)s; default %(default)s)")
     p.add_argument("--hand", choices=("right", "left"),
@@ -64,7 +66,8 @@ def conversion_config(args: argparse.Namespace, T_cam_base: np.ndarray | None = 
     return ConvertConfig(robot=args.robot, mode=args.mode, hand_scale=args.hand_scale, grasp=args.grasp,
                          nominalize=args.nominalize, size=args.size, hand=args.hand,
                          T_cam_base=pose_tuple(T_cam_base),
-                         generate=not args.no_generate, model=args.model, steps=args.steps, seed=args.seed)
+                         generate=not args.no_generate, model=args.model, steps=args.steps, seed=args.seed,
+                         carry=args.carry)
 
 
 class _StageBars:

@@ -32,7 +32,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=positive_int, help="sampling steps (default: the model's own)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="noise seed (default 0)")
     p.add_argument("--guidance", type=finite_float, default=1.0, help="classifier-free guidance scale (default 1: off)")
+    add_carry_option(p)
     p.set_defaults(func=run)
+
+
+def add_carry_option(p: argparse.ArgumentParser) -> None:
+    """``--carry``, shared by ``generate``, the conversions and ``score``."""
+    p.add_argument("--carry", action="store_true",
+                   help="give the world model the decided carry as its static context: the object the end effector "
+                        "lifts moved with it by a fixed rule on the rendered streams (h2r.stages.carry)")
 
 
 def trajectory_path(streams_dir: str, bundle: StreamsBundle) -> Path | None:
@@ -49,8 +57,8 @@ def trajectory_path(streams_dir: str, bundle: StreamsBundle) -> Path | None:
 
 def run(args: argparse.Namespace) -> int:
     from h2r.conventions import FPS
-    from h2r.formats.streams import load_streams
     from h2r.formats.bimanual_trajectory import load_any_trajectory
+    from h2r.formats.streams import load_streams
     from h2r.formats.video import write_mp4
     from h2r.io import check_writable
     from h2r.pipeline import display_size, load_input
@@ -66,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     if trajectory is None:
         print(f"h2r generate: warning: no trajectory for {args.streams}: its stored robot streams are resized to "
               "the model's size (training renders them at it); give --trajectory", file=sys.stderr)
-    video, info = generate_stage(bundle, trajectory, clip, args.model, args.steps, args.seed, sampler)
+    video, info = generate_stage(bundle, trajectory, clip, args.model, args.steps, args.seed, sampler, carry=args.carry)
     for warning in info["warnings"]:
         print(f"h2r generate: warning: {warning}", file=sys.stderr)
     frames = display_size(video)

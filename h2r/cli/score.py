@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from h2r.cli._common import nonnegative_int, positive_int, progress_bar
+from h2r.cli.generate import add_carry_option
 from h2r.cli.retarget import add_grasp_option
 from h2r.conventions import DEFAULT_ROBOT
 from h2r.errors import H2RError
@@ -27,6 +28,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--model", help="world-model checkpoint (default: checkpoints/default when present)")
     p.add_argument("--steps", type=positive_int, help="sampling steps (default: the model's)")
     p.add_argument("--seed", type=nonnegative_int, default=0, help="sampling seed (default 0, as convert)")
+    add_carry_option(p)
     p.add_argument("-o", "--output", required=True, metavar="RESULTS.json", help="results file (JSON)")
     p.add_argument("--strip", metavar="PNG", help="frame strip of the clip with the most moving-object pixels")
     p.add_argument("--workers", type=positive_int, default=1, help="parallel processes (default 1)")
@@ -54,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         _check_output(args.strip, ".png", "--strip")
     model = args.model or default_model_path()
     cfg = ScoreConfig(robot=args.robot, grasp=args.grasp, model=None if model is None else str(model),
-                      steps=args.steps, seed=args.seed)
+                      steps=args.steps, seed=args.seed, carry=args.carry)
     paths = check_inputs(args.folders, cfg, args.limit)
     with progress_bar(len(paths), "score", unit="clip") as bar:
         results, strip = score(paths, cfg, args.workers, on_clip=lambda: bar.update(1))

@@ -16,19 +16,22 @@ from h2r.images import resize_frames
 from h2r.robots import Robot
 from h2r.robots.bimanual import BimanualRobot
 from h2r.sampler import Sampler, local_sampler
+from h2r.stages.carry import carry_bundle
 from h2r.stages.conditions import bundle_conditions
 
 
 def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | BimanualTrajectory | None, clip: HandClip | None,
                    model_path: str | os.PathLike, steps: int | None = None, seed: int = 0,
-                   sampler: Sampler | None = None, robot: Robot | BimanualRobot | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+                   sampler: Sampler | None = None, robot: Robot | BimanualRobot | None = None,
+                   carry: bool = False) -> tuple[np.ndarray, dict[str, Any]]:
     """The world model's robot video (T, H, W, 3) at the bundle's size, and what was run.
 
     The model samples at its own training resolution from conditions built exactly as for training
     (`bundle_conditions`: the robot rendered at that size along ``trajectory``; ``clip``
     gives a moving camera's path); the result is resized to the bundle's size for viewing. ``sampler`` runs
     the model (default: `local_sampler`, which loads it in this process); ``robot`` is the trajectory's robot when
-    the caller has it (default: looked up).
+    the caller has it (default: looked up). ``carry``: the model's static context is the decided carry
+    (`h2r.stages.carry`: the object the end effector lifts moved with it), not the scene as it was.
     """
     from worldmodel.checkpoint import read_meta  # torch: only when a model runs
     from worldmodel.config import model_config_from_dict
@@ -42,6 +45,12 @@ def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | BimanualTraje
     if isinstance(trajectory, BimanualTrajectory) and uses_state:
         raise H2RError(f"{model_path}: layout {model_cfg.layout!r} conditions on one arm's state; a two-arm robot "
                        "needs a rendering-only model (mesh_depth, as checkpoints/default) or --no-generate")
+    carried = None
+    if carry:
+        if trajectory is None:
+            raise H2RError("the decided carry needs the trajectory the streams were rendered from; give it, or "
+                           "leave the carry off")
+        bundle, carried = carry_bundle(bundle, trajectory, clip)
     T_world_cam = clip.T_world_cam if clip is not None and bundle.meta.get("camera") == "moving" else None
     conditions, state = bundle_conditions(bundle, model_cfg.height, model_cfg.width, trajectory, T_world_cam, robot)
     warnings = []
@@ -53,5 +62,5 @@ def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | BimanualTraje
     resized = resize_frames(sampled.video, *bundle.robot_rgb.shape[1:3], mode="cubic")
     info = {"model": str(model_path), "layout": model_cfg.layout, "native_size": [model_cfg.height, model_cfg.width],
             "steps": sampled.steps, "seed": seed, "train_step": meta.get("step"), "served": sampled.served,
-            "warnings": warnings}
+            "carry": None if carried is None else carried.report(), "warnings": warnings}
     return resized, info

@@ -70,3 +70,24 @@ def test_a_clip_without_depth_still_gets_a_robot_video_and_a_warning(short_clip,
     with_depth = tmp_path / "with_depth"
     assert main(["convert", str(short_clip), "-o", str(with_depth), "--model", str(random_checkpoint), *SAMPLING]) == 0
     assert json.loads((with_depth / "report.json").read_text())["generate"]["warnings"] == []
+
+
+def test_carry_is_the_static_context_the_model_is_given(short_clip, random_checkpoint, tmp_path, monkeypatch):
+    """`--carry` hands the model `carry_bundle`'s static frames (one per clip frame) and reports what it carried;
+    without it the model sees the scene as it was."""
+    from h2r.formats.streams import load_streams
+    from h2r.formats.trajectory import load_trajectory
+    from h2r.stages import carry, generation
+
+    seen = []
+    original = generation.bundle_conditions
+    monkeypatch.setattr(generation, "bundle_conditions", lambda bundle, *a: seen.append(bundle) or original(bundle, *a))
+    model = ("--model", str(random_checkpoint))
+    for name, extra in (("plain", ()), ("carried", ("--carry",))):
+        assert main(["convert", str(short_clip), "-o", str(tmp_path / name), *model, *SAMPLING, *extra]) == 0
+    plain, carried = (json.loads((tmp_path / n / "report.json").read_text())["generate"] for n in ("plain", "carried"))
+    assert plain["carry"] is None and set(carried["carry"]) == {"start", "end", "object_px", "offset_px"}
+    stored = load_streams(tmp_path / "carried" / "streams")
+    expected, decided = carry.carry_bundle(stored, load_trajectory(tmp_path / "carried" / "trajectory.npz"))
+    assert decided.report() == carried["carry"]
+    assert (seen[0].static_rgb == stored.static_rgb).all() and (seen[1].static_rgb == expected.static_rgb).all()

@@ -1,0 +1,166 @@
+"""Decided carry: the static context with the object the end effector lifts moved along with it.
+
+A world model that predicts the mean hedges on whether and where a touched object moves; this rule commits, on the
+rendered streams alone (no object model, no physics), and hands the model a static context in which the object is
+already where the hand takes it:
+
+- contact: static-scene pixels whose depth lies within ``CONTACT_M`` of the end-effector depth drawn within
+  ``CONTACT_PX`` (the end effector touches the scene there);
+- grasp: from the first frame with contact, the object is the static frame's flood fill from the contact pixels
+  (colour within ``COLOUR_TOL`` of each seed; a seed's fill is dropped when it covers over ``MAX_REGION`` of the
+  image: a seed on the table);
+- carry: the object moves with the centroid of the end-effector depth in the image. Let go (no contact for
+  ``RELEASE_FRAMES`` frames) before the end effector has risen ``LIFT_M`` above its height at the grasp, it was no
+  grasp (a brush or a push): it stays put. Once lifted, it is carried until the end effector comes back within
+  ``PLACE_M`` of that height (put down), and stays where it was left. Its place shows the static frame inpainted.
+
+Heights are along the robot base's z axis (the base stands on the table plane). For two arms the end-effector
+depth of both hands counts as one (a two-handed lift moves with the hands' centroid).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from h2r.errors import H2RError
+from h2r.formats.bimanual_trajectory import BimanualTrajectory
+from h2r.formats.hand_clip import HandClip
+from h2r.formats.streams import StreamsBundle
+from h2r.formats.trajectory import Trajectory
+from h2r.stages.robot_rendering import camera_poses_of_base
+
+CONTACT_M = 0.04
+CONTACT_PX = 3
+COLOUR_TOL = 40
+MAX_REGION = 0.15
+RELEASE_FRAMES = 3
+LIFT_M = 0.03
+PLACE_M = 0.015
+SEEDS = 20
+
+
+@dataclass(frozen=True)
+class Carry:
+    """What the rule decided: the object is carried over frames ``[start, end)`` and left where it was at ``end``
+    (``start`` None: nothing carried); its size in pixels, and its last image offset (x, y) in pixels."""
+
+    start: int | None = None
+    end: int | None = None
+    object_px: int = 0
+    offset_px: tuple[float, float] = (0.0, 0.0)
+
+    def report(self) -> dict:
+        """JSON-ready fields."""
+        return {**dataclasses.asdict(self), "offset_px": list(self.offset_px)}
+
+
+def contact_pixels(eef_depth_m: np.ndarray, scene_depth_m: np.ndarray) -> np.ndarray:
+    """(H, W) bool: scene pixels within ``CONTACT_M`` of an end-effector depth drawn within ``CONTACT_PX``."""
+    drawn = eef_depth_m > 0
+    kernel = np.ones((2 * CONTACT_PX + 1,) * 2, np.uint8)
+    nearest = cv2.erode(np.where(drawn, eef_depth_m, np.inf).astype(np.float32), kernel)
+    farthest = cv2.dilate(np.where(drawn, eef_depth_m, -np.inf).astype(np.float32), kernel)
+    known = scene_depth_m > 0
+    return known & np.isfinite(nearest) & (scene_depth_m >= nearest - CONTACT_M) & \
+        (scene_depth_m <= farthest + CONTACT_M)
+
+
+def object_region(static_rgb: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the union of the flood fills of ``static_rgb`` from up to ``SEEDS`` of the ``seeds (N, 2)``
+    (row, column), each left out when it covers over ``MAX_REGION`` of the image (a seed on the table)."""
+    H, W = static_rgb.shape[:2]
+    image = np.array(static_rgb)  # floodFill wants a writable image, even when it fills only the mask
+    flags = 4 | cv2.FLOODFILL_MASK_ONLY | cv2.FLOODFILL_FIXED_RANGE | (255 << 8)
+    region = np.zeros((H, W), bool)
+    for y, x in seeds[:: max(1, len(seeds) // SEEDS)]:
+        if region[y, x]:
+            continue
+        fill = np.zeros((H + 2, W + 2), np.uint8)
+        cv2.floodFill(image, fill, (int(x), int(y)), (0, 0, 0), (COLOUR_TOL,) * 3, (COLOUR_TOL,) * 3, flags)
+        if (fill > 0).mean() <= MAX_REGION:
+            region |= fill[1:-1, 1:-1] > 0
+    return region
+
+
+def _centroid(eef_depth_m: np.ndarray) -> np.ndarray | None:
+    ys, xs = np.nonzero(eef_depth_m > 0)
+    return np.array([xs.mean(), ys.mean()]) if len(xs) else None
+
+
+def eef_height_m(eef_depth_m: np.ndarray, K: np.ndarray, T_cam_up: np.ndarray) -> np.ndarray:
+    """(T,) height (z of the frame ``T_cam_up`` (T, 4, 4) or one (4, 4), the camera's pose in a z-up frame) of the
+    mean point of each frame's end-effector depth ``(T, H, W)`` m; NaN where none is drawn."""
+    poses = np.broadcast_to(T_cam_up, (len(eef_depth_m), 4, 4))
+    heights = np.full(len(eef_depth_m), np.nan)
+    for t, (depth, pose) in enumerate(zip(eef_depth_m, poses)):
+        v, u = np.nonzero(depth > 0)
+        if len(u):
+            z = depth[v, u]
+            p_cam = np.stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z], axis=1).mean(axis=0)
+            heights[t] = (pose[:3, :3] @ p_cam + pose[:3, 3])[2]
+    return heights
+
+
+def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: np.ndarray,
+                eef_height: np.ndarray) -> tuple[np.ndarray, Carry]:
+    """(T, H, W, 3) uint8: the static frames with the grasped object carried by the rule of the module docstring
+    (``static_rgb`` and ``scene_depth_m`` T or 1 frames, ``eef_depth_m`` (T, H, W), ``eef_height`` (T,) m), and
+    what was carried."""
+    T, H, W = eef_depth_m.shape
+    static = np.broadcast_to(static_rgb, (T, H, W, 3))
+    scene = np.broadcast_to(scene_depth_m, (T, H, W))
+    out = static.copy()
+    region, grasped_at, lifted, placed, offset, missed, placed_at = None, 0, False, False, np.zeros(2), 0, T
+    for t in range(T):
+        touching = contact_pixels(eef_depth_m[t], scene[t])
+        if region is None and touching.any() and not placed:
+            region = object_region(static[t], np.argwhere(touching))
+            start = _centroid(eef_depth_m[t])
+            if not region.any() or start is None:
+                region = None
+                continue
+            image, grasped_at, lifted, missed, offset = np.array(static[t]), t, False, 0, np.zeros(2)
+            hole = cv2.inpaint(image, region.astype(np.uint8) * 255, 5, cv2.INPAINT_TELEA)
+            height0 = eef_height[t]
+        if region is None:
+            continue
+        rise = eef_height[t] - height0
+        missed = 0 if touching.any() or lifted else missed + 1
+        if not lifted and missed > RELEASE_FRAMES:  # let go before lifting: not a grasp, the object stays put
+            out[grasped_at:t] = static[grasped_at:t]
+            region = None
+            continue
+        lifted = lifted or rise > LIFT_M
+        now = _centroid(eef_depth_m[t])
+        if not placed and now is not None:
+            offset = now - start
+        if lifted and not placed and rise < PLACE_M:  # put down here: it stays where the hand is now
+            placed, placed_at = True, t + 1
+        shift = np.float32([[1, 0, offset[0]], [0, 1, offset[1]]])
+        moved = cv2.warpAffine(image, shift, (W, H), flags=cv2.INTER_LINEAR)
+        moved_region = cv2.warpAffine(region.astype(np.uint8), shift, (W, H), flags=cv2.INTER_NEAREST) > 0
+        out[t] = np.where(moved_region[..., None], moved, np.where(region[..., None], hole, static[t]))
+    if region is None:
+        return out, Carry()
+    return out, Carry(grasped_at, placed_at, int(region.sum()), (float(offset[0]), float(offset[1])))
+
+
+def carry_bundle(bundle: StreamsBundle, trajectory: Trajectory | BimanualTrajectory,
+                 clip: HandClip | None = None) -> tuple[StreamsBundle, Carry]:
+    """``bundle`` (rendered along ``trajectory`` in ``clip``'s camera; ``clip`` needed for a moving camera only)
+    with its static context replaced by the decided carry, one frame per clip frame; heights along the z axis of
+    the (first) robot base."""
+    arm = trajectory.arms["right"] if isinstance(trajectory, BimanualTrajectory) else trajectory
+    T_world_cam = None
+    if bundle.meta.get("camera") == "moving":
+        if clip is None:
+            raise H2RError("the decided carry of a moving camera's streams needs the clip (its camera path); give it")
+        T_world_cam = clip.T_world_cam
+    T_cam_base = camera_poses_of_base(arm.T_cam_base, bundle.num_frames, T_world_cam)
+    heights = eef_height_m(bundle.eef_depth, np.asarray(bundle.meta["K"], float), np.linalg.inv(T_cam_base))
+    static_rgb, carry = carry_video(bundle.static_rgb, bundle.scene_depth, bundle.eef_depth, heights)
+    return dataclasses.replace(bundle, static_rgb=static_rgb), carry
