@@ -3,7 +3,7 @@
 Issue #21's models hedge: where an object may go with the hand they paint half of it in each place. This measures,
 model-free, what committing would give on simulated human clips (`h2r humansim`), each converted as `h2r score`
 does (`h2r.score`: retarget, render, ground truth). The `carry` video is the composite with the object moved by the
-rule of `h2r.stages.carry` (contact, flood fill, the end effector's centroid, put down at the grasp height).
+rule of `h2r.stages.carry` (contact, what stands on the table there, the end effector's centroid, put down at the grasp height).
 
 With ``--model`` the world model also samples each clip as ``h2r convert`` does, once from the clip's streams
 (``model``) and once with the carried frames as its static context (``model_carry``): does it refine the carry?
@@ -77,7 +77,7 @@ def main() -> None:
         print(f"{key:32s} {value if isinstance(value, float) else value['mean']:+.2f}"
               + ("" if isinstance(value, float) else f" [{value['ci95'][0]:+.2f}, {value['ci95'][1]:+.2f}]"))
     result = {"robot": args.robot, "model": args.model, "folders": args.folders, "clips": len(rows), "clips_with_moved_objects": len(moved),
-              "rule": {"contact_m": rule.CONTACT_M, "contact_px": rule.CONTACT_PX, "colour_tol": rule.COLOUR_TOL,
+              "rule": {"contact_m": rule.CONTACT_M, "contact_px": rule.CONTACT_PX, "table_gap_m": rule.TABLE_GAP_M, "object_radius_m": rule.OBJECT_RADIUS_M,
                        "max_region": rule.MAX_REGION, "release_frames": rule.RELEASE_FRAMES,
                        "lift_m": rule.LIFT_M, "place_m": rule.PLACE_M},
               "summary": summary, "per_clip": rows}

@@ -6,13 +6,13 @@ already where the hand takes it:
 
 - contact: static-scene pixels whose depth lies within ``CONTACT_M`` of the end-effector depth drawn within
   ``CONTACT_PX`` (the end effector touches the scene there);
-- grasp: from the first frame with contact, the object is the static frame's flood fill from the contact pixels
-  (colour within ``COLOUR_TOL`` of each seed; a seed's fill is dropped when it covers over ``MAX_REGION`` of the
-  image: a seed on the table);
+- grasp: from the first frame with contact, the object is what stands on the table there: the scene pixels over
+  ``TABLE_GAP_M`` above the table plane (the scene depth's dominant plane) and within ``OBJECT_RADIUS_M`` of the
+  contact, connected in the image to the contact pixels (none when that covers over ``MAX_REGION`` of the image);
 - carry: the object moves with the centroid of the end-effector depth in the image. Let go (no contact for
   ``RELEASE_FRAMES`` frames) before the end effector has risen ``LIFT_M`` above its height at the grasp, it was no
   grasp (a brush or a push): it stays put. Once lifted, it is carried until the end effector comes back within
-  ``PLACE_M`` of that height (put down), and stays where it was left. Its place shows the static frame inpainted.
+  ``PLACE_M`` of that height (put down), and stays where it was left. Its place (``HOLE_PX`` wider) shows the static frame inpainted.
 
 Heights are along the robot base's z axis (the base stands on the table plane). For two arms the end-effector
 depth of both hands counts as one (a two-handed lift moves with the hands' centroid).
@@ -32,15 +32,18 @@ from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsBundle
 from h2r.formats.trajectory import Trajectory
 from h2r.stages.robot_rendering import camera_poses_of_base
+from retarget.errors import RetargetError
+from retarget.placement import table_plane
 
 CONTACT_M = 0.04
 CONTACT_PX = 3
-COLOUR_TOL = 40
+TABLE_GAP_M = 0.005
+HOLE_PX = 3  # the object's place, inpainted, reaches this far past it (its foot below TABLE_GAP_M, its rim)
+OBJECT_RADIUS_M = 0.15
 MAX_REGION = 0.15
 RELEASE_FRAMES = 3
 LIFT_M = 0.03
 PLACE_M = 0.015
-SEEDS = 20
 
 
 @dataclass(frozen=True)
@@ -69,21 +72,31 @@ def contact_pixels(eef_depth_m: np.ndarray, scene_depth_m: np.ndarray) -> np.nda
         (scene_depth_m <= farthest + CONTACT_M)
 
 
-def object_region(static_rgb: np.ndarray, seeds: np.ndarray) -> np.ndarray:
-    """(H, W) bool: the union of the flood fills of ``static_rgb`` from up to ``SEEDS`` of the ``seeds (N, 2)``
-    (row, column), each left out when it covers over ``MAX_REGION`` of the image (a seed on the table)."""
-    H, W = static_rgb.shape[:2]
-    image = np.array(static_rgb)  # floodFill wants a writable image, even when it fills only the mask
-    flags = 4 | cv2.FLOODFILL_MASK_ONLY | cv2.FLOODFILL_FIXED_RANGE | (255 << 8)
-    region = np.zeros((H, W), bool)
-    for y, x in seeds[:: max(1, len(seeds) // SEEDS)]:
-        if region[y, x]:
-            continue
-        fill = np.zeros((H + 2, W + 2), np.uint8)
-        cv2.floodFill(image, fill, (int(x), int(y)), (0, 0, 0), (COLOUR_TOL,) * 3, (COLOUR_TOL,) * 3, flags)
-        if (fill > 0).mean() <= MAX_REGION:
-            region |= fill[1:-1, 1:-1] > 0
-    return region
+def _points(depth_m: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """(H, W, 3) camera-frame points of a depth image (0 where unknown)."""
+    v, u = np.indices(depth_m.shape)
+    return np.stack([(u - K[0, 2]) * depth_m / K[0, 0], (v - K[1, 2]) * depth_m / K[1, 1], depth_m], axis=-1)
+
+
+def object_region(scene_depth_m: np.ndarray, K: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the scene pixels standing over ``TABLE_GAP_M`` above the table (the depth's dominant plane)
+    within ``OBJECT_RADIUS_M`` of the mean point of the ``seeds (N, 2)`` (row, column) that stand, connected in the
+    image to one of them; empty when that covers over ``MAX_REGION`` of the image or no seed stands."""
+    known = scene_depth_m > 0
+    try:
+        up, table_m = table_plane(scene_depth_m, K)
+    except RetargetError:  # no plane: nothing to stand on, no object to lift
+        return np.zeros(scene_depth_m.shape, bool)
+    points = _points(scene_depth_m, K)
+    above = known & (points @ up - table_m > TABLE_GAP_M)
+    on_object = seeds[above[seeds[:, 0], seeds[:, 1]]]
+    if not len(on_object):
+        return np.zeros_like(above)
+    centre = points[on_object[:, 0], on_object[:, 1]].mean(axis=0)
+    standing = above & (np.linalg.norm(points - centre, axis=-1) < OBJECT_RADIUS_M)
+    _, labels = cv2.connectedComponents(standing.astype(np.uint8), connectivity=8)
+    region = np.isin(labels, np.unique(labels[on_object[:, 0], on_object[:, 1]])) & standing
+    return region if region.mean() <= MAX_REGION else np.zeros_like(region)
 
 
 def _centroid(eef_depth_m: np.ndarray) -> np.ndarray | None:
@@ -105,11 +118,11 @@ def eef_height_m(eef_depth_m: np.ndarray, K: np.ndarray, T_cam_up: np.ndarray) -
     return heights
 
 
-def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: np.ndarray,
+def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: np.ndarray, K: np.ndarray,
                 eef_height: np.ndarray) -> tuple[np.ndarray, Carry]:
     """(T, H, W, 3) uint8: the static frames with the grasped object carried by the rule of the module docstring
-    (``static_rgb`` and ``scene_depth_m`` T or 1 frames, ``eef_depth_m`` (T, H, W), ``eef_height`` (T,) m), and
-    what was carried."""
+    (``static_rgb`` and ``scene_depth_m`` T or 1 frames, ``eef_depth_m`` (T, H, W), ``K`` (3, 3) their
+    intrinsics, ``eef_height`` (T,) m), and what was carried."""
     T, H, W = eef_depth_m.shape
     static = np.broadcast_to(static_rgb, (T, H, W, 3))
     scene = np.broadcast_to(scene_depth_m, (T, H, W))
@@ -118,13 +131,14 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
     for t in range(T):
         touching = contact_pixels(eef_depth_m[t], scene[t])
         if region is None and touching.any() and not placed:
-            region = object_region(static[t], np.argwhere(touching))
+            region = object_region(scene[t], K, np.argwhere(touching))
             start = _centroid(eef_depth_m[t])
             if not region.any() or start is None:
                 region = None
                 continue
             image, grasped_at, lifted, missed, offset = np.array(static[t]), t, False, 0, np.zeros(2)
-            hole = cv2.inpaint(image, region.astype(np.uint8) * 255, 5, cv2.INPAINT_TELEA)
+            place = cv2.dilate(region.astype(np.uint8), np.ones((2 * HOLE_PX + 1,) * 2, np.uint8)) > 0
+            hole = cv2.inpaint(image, place.astype(np.uint8) * 255, 5, cv2.INPAINT_TELEA)
             height0 = eef_height[t]
         if region is None:
             continue
@@ -143,7 +157,7 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
         shift = np.float32([[1, 0, offset[0]], [0, 1, offset[1]]])
         moved = cv2.warpAffine(image, shift, (W, H), flags=cv2.INTER_LINEAR)
         moved_region = cv2.warpAffine(region.astype(np.uint8), shift, (W, H), flags=cv2.INTER_NEAREST) > 0
-        out[t] = np.where(moved_region[..., None], moved, np.where(region[..., None], hole, static[t]))
+        out[t] = np.where(moved_region[..., None], moved, np.where(place[..., None], hole, static[t]))
     if region is None:
         return out, Carry()
     return out, Carry(grasped_at, placed_at, int(region.sum()), (float(offset[0]), float(offset[1])))
@@ -161,6 +175,7 @@ def carry_bundle(bundle: StreamsBundle, trajectory: Trajectory | BimanualTraject
             raise H2RError("the decided carry of a moving camera's streams needs the clip (its camera path); give it")
         T_world_cam = clip.T_world_cam
     T_cam_base = camera_poses_of_base(arm.T_cam_base, bundle.num_frames, T_world_cam)
-    heights = eef_height_m(bundle.eef_depth, np.asarray(bundle.meta["K"], float), np.linalg.inv(T_cam_base))
-    static_rgb, carry = carry_video(bundle.static_rgb, bundle.scene_depth, bundle.eef_depth, heights)
+    K = np.asarray(bundle.meta["K"], float)
+    heights = eef_height_m(bundle.eef_depth, K, np.linalg.inv(T_cam_base))
+    static_rgb, carry = carry_video(bundle.static_rgb, bundle.scene_depth, bundle.eef_depth, K, heights)
     return dataclasses.replace(bundle, static_rgb=static_rgb), carry

@@ -11,14 +11,16 @@ from h2r.stages.carry import Carry, carry_bundle, carry_video
 
 FRAMES, SIZE = 12, 40
 FOCAL_PX = 40.0
+K = np.array([[FOCAL_PX, 0, SIZE / 2], [0, FOCAL_PX, SIZE / 2], [0, 0, 1]])
 
 
 def _scene() -> tuple[np.ndarray, np.ndarray]:
     static = np.full((SIZE, SIZE, 3), 200, np.uint8)
-    static[::4] = 180  # a striped table: one fill from a seed on it covers it all
     static[14:20, 10:16] = (200, 30, 30)
-    scene = np.full((SIZE, SIZE), 1.0, np.float32)
-    scene[14:20, 10:16] = 0.95
+    static[16:18, 10:16] = 200  # a stripe of the table's colour across it: the object is what stands, not a colour
+    scene = np.full((SIZE, SIZE), 1.0, np.float32)  # the table, facing the camera 1 m away
+    scene[14:20, 10:16] = 0.95  # a box 5 cm tall
+    scene[30:40, 30:40] = 0.5  # a tall one out of reach
     return static, scene
 
 
@@ -41,12 +43,13 @@ def _lift_and_put_down() -> tuple[np.ndarray, np.ndarray]:
 
 def test_a_lifted_object_moves_with_the_end_effector_until_put_down():
     static, scene = _scene()
-    out, carry = carry_video(static[None], scene[None], *_lift_and_put_down())
+    eef, height = _lift_and_put_down()
+    out, carry = carry_video(static[None], scene[None], eef, K, height)
     assert (out[0] == static).all()
     assert _red_row(out[4]) == _red_row(static) - 9  # carried 9 px up with the end effector
     assert _red_row(out[11]) == _red_row(out[4])  # left where it was put down
     assert not (out[4][17:20, 10:16, 1] < 80).any()  # its old place shows no object
-    assert carry == Carry(start=1, end=6, object_px=36, offset_px=(0.0, -9.0))
+    assert carry == Carry(start=1, end=6, object_px=36, offset_px=(0.0, -9.0))  # the stripe went with it
 
 
 def test_an_object_touched_but_not_lifted_stays_put():
@@ -54,7 +57,7 @@ def test_an_object_touched_but_not_lifted_stays_put():
     eef, height = np.zeros((FRAMES, SIZE, SIZE), np.float32), np.zeros(FRAMES)
     for t in range(1, 4):  # touches the object's side and slides 2 px per frame, at one height, then leaves
         eef[t, 15:19, 7 + 2 * t:10 + 2 * t] = 0.96
-    out, carry = carry_video(static[None], scene[None], eef, height)
+    out, carry = carry_video(static[None], scene[None], eef, K, height)
     assert (out == static).all()
     assert carry.start is None
 
@@ -68,10 +71,9 @@ def test_carry_bundle_measures_height_along_the_base_z_axis():
     for t, up_px in enumerate([None, 0, 3, 6, 9, 6, 3, 0, None, None, None, None]):  # 3 px at 0.96 m: 7 cm
         if up_px is not None:
             eef[t, 11 - up_px:14 - up_px, 11 + up_px:15 + up_px] = 0.96  # up and to the right, then down
-    K = [[FOCAL_PX, 0, SIZE / 2], [0, FOCAL_PX, SIZE / 2], [0, 0, 1]]
     bundle = StreamsBundle(static_rgb=static[None], scene_depth=scene[None],
                            robot_rgb=np.zeros((FRAMES, SIZE, SIZE, 3), np.uint8), robot_depth=eef, eef_depth=eef,
-                           robot_seg=np.where(eef > 0, 0, -1).astype(np.int16), meta={"K": K, "camera": "fixed"})
+                           robot_seg=np.where(eef > 0, 0, -1).astype(np.int16), meta={"K": K.tolist(), "camera": "fixed"})
     carried = {}
     for sign in (1, -1):  # base z = -sign * camera y
         T_base_cam = np.eye(4)
