@@ -164,6 +164,6 @@ def table_plane(depth_m: np.ndarray, K: np.ndarray, mask: np.ndarray | None = No
         raise RetargetError("no plane found in the depth image; pass the base pose explicitly")
     inlier_points = points[best]
     centre = inlier_points.mean(axis=0)
-    normal = np.linalg.svd(inlier_points - centre)[2][2]
+    normal = np.linalg.svd(inlier_points - centre, full_matrices=False)[2][2]
     up = normal if normal @ centre < 0 else -normal
     return up, float(up @ centre)
