@@ -44,9 +44,9 @@ def score_clip(path: str, robot: str, model: str | None = None) -> dict:
     object_px = object_pixels(gt, truth.moved)
     videos = {"static": bundle.static_rgb, "composite": composite_video(bundle), "carry": composite_video(carried_bundle)}
     if model is not None:
-        videos["model"] = generate_stage(bundle, trajectory, clip, model)[0]
+        videos["model"] = generate_stage(bundle, trajectory, clip, model, carry=False)[0]
         videos["model_carry"] = generate_stage(bundle, trajectory, clip, model, carry=True)[0]
-    return {"clip": path, "task": truth.task, "object_px": int(object_px.sum()), "carry": carry.report(),
+    return {"clip": path, "task": truth.task, "object_px": int(object_px.sum()), "decided": carry.report(),
             **{name: video_scores(video, gt, object_px) for name, video in videos.items()}}
 
 

@@ -84,8 +84,9 @@ class ConvertConfig:
     steps: int | None = None
     """Sampling steps (None: the model's default)."""
     seed: int = 0
-    carry: bool = False
-    """Give the world model the decided carry as its static context (`h2r.stages.carry`; ``--carry``)."""
+    carry: bool = True
+    """Give the world model the decided carry as its static context (`h2r.stages.carry`); False (``--no-carry``):
+    the scene as it was."""
 
     def __post_init__(self) -> None:
         if self.steps is not None and self.steps < 1:

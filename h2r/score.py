@@ -55,14 +55,14 @@ AGGREGATE = ("mean over clips of the per-clip values (clips where the metric is 
 @dataclass(frozen=True)
 class ScoreConfig:
     """What to score with: the robot, the grasp terms (``--grasp``: on), the world model (None: no ``model``
-    method) and its sampling (``carry``: from the decided carry, as ``h2r convert --carry``)."""
+    method) and its sampling (``carry``: from the decided carry, as ``h2r convert`` by default)."""
 
     robot: str = DEFAULT_ROBOT
     grasp: bool = False
     model: str | None = None
     steps: int | None = None
     seed: int = 0
-    carry: bool = False
+    carry: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -278,6 +278,7 @@ def score(paths: list[Path], cfg: ScoreConfig, workers: int = 1,
     rows = {k: rows[k] for k in ("human input", "ground truth", "model", "static", "composite", "blur", "overlay")
             if k in rows}
     meta = {"robot": cfg.robot, "grasp": cfg.grasp, "model": cfg.model, "steps": cfg.steps, "seed": cfg.seed,
+            "carry": cfg.carry,
             "aggregate": AGGREGATE,
             "strip": {"clip": best.record["clip"], "rows": list(rows)}, "provenance": provenance()}
     return json_ready({"clips": ordered, **results, **meta}), frame_strip(rows, STRIP_FRAMES)

@@ -37,10 +37,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def add_carry_option(p: argparse.ArgumentParser) -> None:
-    """``--carry``, shared by ``generate``, the conversions and ``score``."""
-    p.add_argument("--carry", action="store_true",
+    """``--carry`` / ``--no-carry``, shared by ``generate``, the conversions and ``score``."""
+    p.add_argument("--carry", action=argparse.BooleanOptionalAction, default=True,
                    help="give the world model the decided carry as its static context: the object the end effector "
-                        "lifts moved with it by a fixed rule on the rendered streams (h2r.stages.carry)")
+                        "lifts moved with it by a fixed rule on the rendered streams, h2r.stages.carry (default on; "
+                        "--no-carry: the scene as it was, the model alone decides what moves)")
 
 
 def trajectory_path(streams_dir: str, bundle: StreamsBundle) -> Path | None:
@@ -73,8 +74,10 @@ def run(args: argparse.Namespace) -> int:
     sampler = local_sampler(args.model, args.guidance)  # loads (and checks) the checkpoint
     if trajectory is None:
         print(f"h2r generate: warning: no trajectory for {args.streams}: its stored robot streams are resized to "
-              "the model's size (training renders them at it); give --trajectory", file=sys.stderr)
-    video, info = generate_stage(bundle, trajectory, clip, args.model, args.steps, args.seed, sampler, carry=args.carry)
+              "the model's size (training renders them at it), and no object is carried; give --trajectory",
+              file=sys.stderr)
+    video, info = generate_stage(bundle, trajectory, clip, args.model, args.steps, args.seed, sampler,
+                                 carry=args.carry and trajectory is not None)
     for warning in info["warnings"]:
         print(f"h2r generate: warning: {warning}", file=sys.stderr)
     frames = display_size(video)

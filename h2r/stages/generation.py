@@ -23,7 +23,7 @@ from h2r.stages.conditions import bundle_conditions
 def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | BimanualTrajectory | None, clip: HandClip | None,
                    model_path: str | os.PathLike, steps: int | None = None, seed: int = 0,
                    sampler: Sampler | None = None, robot: Robot | BimanualRobot | None = None,
-                   carry: bool = False) -> tuple[np.ndarray, dict[str, Any]]:
+                   carry: bool = True) -> tuple[np.ndarray, dict[str, Any]]:
     """The world model's robot video (T, H, W, 3) at the bundle's size, and what was run.
 
     The model samples at its own training resolution from conditions built exactly as for training
@@ -48,8 +48,8 @@ def generate_stage(bundle: StreamsBundle, trajectory: Trajectory | BimanualTraje
     carried = None
     if carry:
         if trajectory is None:
-            raise H2RError("the decided carry needs the trajectory the streams were rendered from; give it, or "
-                           "leave the carry off")
+            raise H2RError("the decided carry needs the trajectory the streams were rendered from; give it "
+                           "(--trajectory), or turn the carry off (--no-carry)")
         bundle, carried = carry_bundle(bundle, trajectory, clip)
     T_world_cam = clip.T_world_cam if clip is not None and bundle.meta.get("camera") == "moving" else None
     conditions, state = bundle_conditions(bundle, model_cfg.height, model_cfg.width, trajectory, T_world_cam, robot)

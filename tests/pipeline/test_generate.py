@@ -73,8 +73,8 @@ def test_a_clip_without_depth_still_gets_a_robot_video_and_a_warning(short_clip,
 
 
 def test_carry_is_the_static_context_the_model_is_given(short_clip, random_checkpoint, tmp_path, monkeypatch):
-    """`--carry` hands the model `carry_bundle`'s static frames (one per clip frame) and reports what it carried;
-    without it the model sees the scene as it was."""
+    """By default the model is handed `carry_bundle`'s static frames (one per clip frame) and the report says what
+    was carried; with `--no-carry` the model sees the scene as it was."""
     from h2r.formats.streams import load_streams
     from h2r.formats.trajectory import load_trajectory
     from h2r.stages import carry, generation
@@ -83,7 +83,7 @@ def test_carry_is_the_static_context_the_model_is_given(short_clip, random_check
     original = generation.bundle_conditions
     monkeypatch.setattr(generation, "bundle_conditions", lambda bundle, *a: seen.append(bundle) or original(bundle, *a))
     model = ("--model", str(random_checkpoint))
-    for name, extra in (("plain", ()), ("carried", ("--carry",))):
+    for name, extra in (("plain", ("--no-carry",)), ("carried", ())):
         assert main(["convert", str(short_clip), "-o", str(tmp_path / name), *model, *SAMPLING, *extra]) == 0
     plain, carried = (json.loads((tmp_path / n / "report.json").read_text())["generate"] for n in ("plain", "carried"))
     assert plain["carry"] is None and set(carried["carry"]) == {"start", "end", "object_px", "offset_px"}
