@@ -9,8 +9,7 @@ already where the hand takes it:
 - grasp: from the first frame with contact, the object is what stands on the table there: the scene pixels over
   ``TABLE_GAP_M`` above the table plane (the scene depth's dominant plane) and within ``OBJECT_RADIUS_M`` of the
   contact, connected in the image to the contact pixels (none when that covers over ``MAX_REGION`` of the image);
-- carry: the object moves with the centroid of the end-effector depth in the image, scaled about it by the ratio of
-  the end effector's mean depths (at the grasp over now: nearer is larger). Let go (no contact for
+- carry: the object moves with the centroid of the end-effector depth in the image. Let go (no contact for
   ``RELEASE_FRAMES`` frames) before the end effector has risen ``LIFT_M`` above its height at the grasp, it was no
   grasp (a brush or a push): it stays put. Once lifted, it is carried until the end effector comes back within
   ``PLACE_M`` of that height (put down), and stays where it was left. Its place (``HOLE_PX`` wider) shows the static frame inpainted.
@@ -50,14 +49,12 @@ PLACE_M = 0.015
 @dataclass(frozen=True)
 class Carry:
     """What the rule decided: the object is carried over frames ``[start, end)`` and left where it was at ``end``
-    (``start`` None: nothing carried); its size in pixels, its last image offset (x, y) in pixels and its last
-    scale (the end effector's depth at the grasp over its depth then)."""
+    (``start`` None: nothing carried); its size in pixels, and its last image offset (x, y) in pixels."""
 
     start: int | None = None
     end: int | None = None
     object_px: int = 0
     offset_px: tuple[float, float] = (0.0, 0.0)
-    scale: float = 1.0
 
     def report(self) -> dict:
         """JSON-ready fields."""
@@ -102,10 +99,9 @@ def object_region(scene_depth_m: np.ndarray, K: np.ndarray, seeds: np.ndarray) -
     return region if region.mean() <= MAX_REGION else np.zeros_like(region)
 
 
-def _anchor(eef_depth_m: np.ndarray) -> np.ndarray | None:
-    """(3,) the end effector's image centroid (x, y) px and mean depth m; None where none is drawn."""
+def _centroid(eef_depth_m: np.ndarray) -> np.ndarray | None:
     ys, xs = np.nonzero(eef_depth_m > 0)
-    return np.array([xs.mean(), ys.mean(), eef_depth_m[ys, xs].mean()]) if len(xs) else None
+    return np.array([xs.mean(), ys.mean()]) if len(xs) else None
 
 
 def eef_height_m(eef_depth_m: np.ndarray, K: np.ndarray, T_cam_up: np.ndarray) -> np.ndarray:
@@ -131,17 +127,16 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
     static = np.broadcast_to(static_rgb, (T, H, W, 3))
     scene = np.broadcast_to(scene_depth_m, (T, H, W))
     out = static.copy()
-    region, grasped_at, lifted, placed, missed, placed_at = None, 0, False, False, 0, T
-    offset, scale = np.zeros(2), 1.0
+    region, grasped_at, lifted, placed, offset, missed, placed_at = None, 0, False, False, np.zeros(2), 0, T
     for t in range(T):
         touching = contact_pixels(eef_depth_m[t], scene[t])
         if region is None and touching.any() and not placed:
             region = object_region(scene[t], K, np.argwhere(touching))
-            start = _anchor(eef_depth_m[t])
+            start = _centroid(eef_depth_m[t])
             if not region.any() or start is None:
                 region = None
                 continue
-            image, grasped_at, lifted, missed, offset, scale = np.array(static[t]), t, False, 0, np.zeros(2), 1.0
+            image, grasped_at, lifted, missed, offset = np.array(static[t]), t, False, 0, np.zeros(2)
             place = cv2.dilate(region.astype(np.uint8), np.ones((2 * HOLE_PX + 1,) * 2, np.uint8)) > 0
             hole = cv2.inpaint(image, place.astype(np.uint8) * 255, 5, cv2.INPAINT_TELEA)
             height0 = eef_height[t]
@@ -154,19 +149,18 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
             region = None
             continue
         lifted = lifted or rise > LIFT_M
-        now = _anchor(eef_depth_m[t])
+        now = _centroid(eef_depth_m[t])
         if not placed and now is not None:
-            offset, scale = now[:2] - start[:2], start[2] / now[2]
+            offset = now - start
         if lifted and not placed and rise < PLACE_M:  # put down here: it stays where the hand is now
             placed, placed_at = True, t + 1
-        x0, y0 = start[:2]  # the object keeps its place relative to the end effector, nearer is larger
-        shift = np.float32([[scale, 0, x0 + offset[0] - scale * x0], [0, scale, y0 + offset[1] - scale * y0]])
+        shift = np.float32([[1, 0, offset[0]], [0, 1, offset[1]]])
         moved = cv2.warpAffine(image, shift, (W, H), flags=cv2.INTER_LINEAR)
         moved_region = cv2.warpAffine(region.astype(np.uint8), shift, (W, H), flags=cv2.INTER_NEAREST) > 0
         out[t] = np.where(moved_region[..., None], moved, np.where(place[..., None], hole, static[t]))
     if region is None:
         return out, Carry()
-    return out, Carry(grasped_at, placed_at, int(region.sum()), (float(offset[0]), float(offset[1])), float(scale))
+    return out, Carry(grasped_at, placed_at, int(region.sum()), (float(offset[0]), float(offset[1])))
 
 
 def carry_bundle(bundle: StreamsBundle, trajectory: Trajectory | BimanualTrajectory,

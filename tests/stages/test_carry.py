@@ -36,7 +36,7 @@ def _lift_and_put_down() -> tuple[np.ndarray, np.ndarray]:
     for t in range(1, FRAMES):
         lift = 3 * (min(t, 4) - 1)
         rows, cols = (slice(11 - lift, 14 - lift), slice(11, 15)) if t < 9 else (slice(0, 3), slice(30, 34))
-        eef[t, rows, cols] = 0.96 if t <= 5 else 0.5
+        eef[t, rows, cols] = 0.96 if t <= 4 else 0.5
         height[t] = 0.02 * (min(t, 4) - 1) if t <= 4 else 0.2 * (t >= 9)
     return eef, height
 
@@ -49,7 +49,7 @@ def test_a_lifted_object_moves_with_the_end_effector_until_put_down():
     assert _red_row(out[4]) == _red_row(static) - 9  # carried 9 px up with the end effector
     assert _red_row(out[11]) == _red_row(out[4])  # left where it was put down
     assert not (out[4][17:20, 10:16, 1] < 80).any()  # its old place shows no object
-    assert carry == Carry(start=1, end=6, object_px=36, offset_px=(0.0, -9.0), scale=1.0)  # stripe too
+    assert carry == Carry(start=1, end=6, object_px=36, offset_px=(0.0, -9.0))  # the stripe went with it
 
 
 def test_an_object_touched_but_not_lifted_stays_put():
@@ -86,18 +86,3 @@ def test_carry_bundle_measures_height_along_the_base_z_axis():
     assert carry == Carry(start=1, end=8, object_px=36, offset_px=(0.0, 0.0))  # put down at t = 7, in place
     assert _red_row(frames[4]) == _red_row(static) - 9 and _red_row(frames[11]) == _red_row(static)
     assert carried[-1][0].start is None and (carried[-1][1] == static).all()
-
-
-def test_an_object_brought_nearer_is_drawn_larger():
-    """The end effector lifts the object and comes to half its grasp depth: the object is drawn twice as large
-    (about its place relative to the end effector)."""
-    static, scene = _scene()
-    eef, height = np.zeros((FRAMES, SIZE, SIZE), np.float32), np.zeros(FRAMES)
-    eef[1:, 11:14, 11:15] = np.linspace(0.96, 0.48, FRAMES - 1)[:, None, None].astype(np.float32)
-    height[1:] = np.linspace(0.0, 0.3, FRAMES - 1)
-    out, carry = carry_video(static[None], scene[None], eef, K, height)
-    def extent(frame: np.ndarray) -> np.ndarray:
-        rows, cols = np.nonzero((frame[..., 0] > 150) & (frame[..., 1] < 80))
-        return np.array([rows.max() - rows.min() + 1, cols.max() - cols.min() + 1])
-
-    assert carry.scale == 2.0 and (np.abs(extent(out[-1]) - 2 * extent(static)) <= 1).all()
