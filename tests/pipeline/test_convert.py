@@ -159,6 +159,12 @@ def test_example_clip_with_the_default_model(tmp_path):
     robot = bundle.robot_seg >= 0  # (T, H, W)
     change = np.abs(video.astype(float) - bundle.static_rgb).mean(axis=-1)  # what the model changed
     assert change[robot].mean() > 2.0 * change[~robot].mean()
+    # the robot hand lifts the red can: the decided carry takes it up, and the model draws it there (it stays on the
+    # table, mean row 105 at the end, with --no-carry)
+    assert report["generate"]["carry"]["start"] is not None
+    rgb = video.astype(int)
+    red = (rgb[..., 0] > 120) & (rgb[..., 0] - rgb[..., 1] > 60) & (rgb[..., 0] - rgb[..., 2] > 60)  # (T, H, W)
+    assert np.nonzero(red[-1])[0].mean() < np.nonzero(red[0])[0].mean() - 20
 
 
 def test_the_default_model_recipe_matches_the_shipped_checkpoint():
