@@ -64,6 +64,14 @@ class Camera:
             uv = uvw[..., :2] / z
         return np.where(z > 0, uv, np.nan)
 
+    def backproject(self, u: np.ndarray, v: np.ndarray, z_m: np.ndarray) -> np.ndarray:
+        """Camera-frame points ``(..., 3)`` of pixels ``(u, v)`` at depths ``z_m`` (broadcast together): the
+        inverse of `project`."""
+        (fx, s, cx), (_, fy, cy) = self.K[0], self.K[1]
+        y = (v - cy) * z_m / fy
+        x = (u - cx - s * (v - cy) / fy) * z_m / fx
+        return np.stack(np.broadcast_arrays(x, y, z_m), axis=-1)
+
     def gl_projection(self, near_m: float, far_m: float) -> np.ndarray:
         """OpenGL clip matrix (4, 4) for camera-frame points, with ``w = z`` (metres).
 

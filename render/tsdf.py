@@ -69,9 +69,7 @@ def _points_world(depth_m: np.ndarray, T_world_cam: np.ndarray, camera: Camera) 
     """``(N, 3)`` world points of the pixels with depth > 0 and their ``(N,)`` flat pixel indices."""
     index = np.flatnonzero(depth_m > 0)
     v, u = np.divmod(index, camera.width)
-    z = depth_m.reshape(-1)[index]
-    K = camera.K
-    p_cam = np.stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z], axis=1)
+    p_cam = camera.backproject(u, v, depth_m.reshape(-1)[index])
     return p_cam @ T_world_cam[:3, :3].T + T_world_cam[:3, 3], index
 
 

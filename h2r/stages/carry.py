@@ -32,6 +32,7 @@ from h2r.formats.hand_clip import HandClip
 from h2r.formats.streams import StreamsBundle
 from h2r.formats.trajectory import Trajectory
 from h2r.stages.robot_rendering import camera_poses_of_base
+from render import Camera
 from retarget.errors import RetargetError
 from retarget.placement import table_plane
 
@@ -72,23 +73,22 @@ def contact_pixels(eef_depth_m: np.ndarray, scene_depth_m: np.ndarray) -> np.nda
         (scene_depth_m <= farthest + CONTACT_M)
 
 
-def _points(depth_m: np.ndarray, K: np.ndarray) -> np.ndarray:
-    """(H, W, 3) camera-frame points of a depth image (0 where unknown)."""
-    v, u = np.indices(depth_m.shape)
-    return np.stack([(u - K[0, 2]) * depth_m / K[0, 0], (v - K[1, 2]) * depth_m / K[1, 1], depth_m], axis=-1)
-
-
-def object_region(scene_depth_m: np.ndarray, K: np.ndarray, seeds: np.ndarray) -> np.ndarray:
-    """(H, W) bool: the scene pixels standing over ``TABLE_GAP_M`` above the table (the depth's dominant plane)
-    within ``OBJECT_RADIUS_M`` of the mean point of the ``seeds (N, 2)`` (row, column) that stand, connected in the
-    image to one of them; empty when that covers over ``MAX_REGION`` of the image or no seed stands."""
-    known = scene_depth_m > 0
+def standing_points(scene_depth_m: np.ndarray, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W, 3) camera-frame points of the scene depth and (H, W) bool: those over ``TABLE_GAP_M`` above the table
+    (the depth's dominant plane; none without one)."""
+    v, u = np.indices(scene_depth_m.shape)
+    points = camera.backproject(u, v, scene_depth_m)
     try:
-        up, table_m = table_plane(scene_depth_m, K)
+        up, table_m = table_plane(scene_depth_m, camera.K)
     except RetargetError:  # no plane: nothing to stand on, no object to lift
-        return np.zeros(scene_depth_m.shape, bool)
-    points = _points(scene_depth_m, K)
-    above = known & (points @ up - table_m > TABLE_GAP_M)
+        return points, np.zeros(scene_depth_m.shape, bool)
+    return points, (scene_depth_m > 0) & (points @ up - table_m > TABLE_GAP_M)
+
+
+def object_region(points: np.ndarray, above: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """(H, W) bool: of the scene ``points`` standing ``above`` the table (`standing_points`), those within
+    ``OBJECT_RADIUS_M`` of the mean point of the ``seeds (N, 2)`` (row, column) that stand, connected in the image to
+    one of them; empty when that covers over ``MAX_REGION`` of the image or no seed stands."""
     on_object = seeds[above[seeds[:, 0], seeds[:, 1]]]
     if not len(on_object):
         return np.zeros_like(above)
@@ -104,7 +104,7 @@ def _centroid(eef_depth_m: np.ndarray) -> np.ndarray | None:
     return np.array([xs.mean(), ys.mean()]) if len(xs) else None
 
 
-def eef_height_m(eef_depth_m: np.ndarray, K: np.ndarray, T_cam_up: np.ndarray) -> np.ndarray:
+def eef_height_m(eef_depth_m: np.ndarray, camera: Camera, T_cam_up: np.ndarray) -> np.ndarray:
     """(T,) height (z of the frame ``T_cam_up`` (T, 4, 4) or one (4, 4), the camera's pose in a z-up frame) of the
     mean point of each frame's end-effector depth ``(T, H, W)`` m; NaN where none is drawn."""
     poses = np.broadcast_to(T_cam_up, (len(eef_depth_m), 4, 4))
@@ -112,8 +112,7 @@ def eef_height_m(eef_depth_m: np.ndarray, K: np.ndarray, T_cam_up: np.ndarray) -
     for t, (depth, pose) in enumerate(zip(eef_depth_m, poses)):
         v, u = np.nonzero(depth > 0)
         if len(u):
-            z = depth[v, u]
-            p_cam = np.stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z], axis=1).mean(axis=0)
+            p_cam = camera.backproject(u, v, depth[v, u]).mean(axis=0)
             heights[t] = (pose[:3, :3] @ p_cam + pose[:3, 3])[2]
     return heights
 
@@ -124,14 +123,19 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
     (``static_rgb`` and ``scene_depth_m`` T or 1 frames, ``eef_depth_m`` (T, H, W), ``K`` (3, 3) their
     intrinsics, ``eef_height`` (T,) m), and what was carried."""
     T, H, W = eef_depth_m.shape
+    camera = Camera(K, H, W)
     static = np.broadcast_to(static_rgb, (T, H, W, 3))
     scene = np.broadcast_to(scene_depth_m, (T, H, W))
+    stood = {}  # scene frame -> its `standing_points` (a fixed camera's one scene frame: found once)
     out = static.copy()
     region, grasped_at, lifted, placed, offset, missed, placed_at = None, 0, False, False, np.zeros(2), 0, T
     for t in range(T):
         touching = contact_pixels(eef_depth_m[t], scene[t])
         if region is None and touching.any() and not placed:
-            region = object_region(scene[t], K, np.argwhere(touching))
+            key = t if len(scene_depth_m) > 1 else 0
+            if key not in stood:
+                stood[key] = standing_points(scene[t], camera)
+            region = object_region(*stood[key], np.argwhere(touching))
             start = _centroid(eef_depth_m[t])
             if not region.any() or start is None:
                 region = None
@@ -175,7 +179,7 @@ def carry_bundle(bundle: StreamsBundle, trajectory: Trajectory | BimanualTraject
             raise H2RError("the decided carry of a moving camera's streams needs the clip (its camera path); give it")
         T_world_cam = clip.T_world_cam
     T_cam_base = camera_poses_of_base(arm.T_cam_base, bundle.num_frames, T_world_cam)
-    K = np.asarray(bundle.meta["K"], float)
-    heights = eef_height_m(bundle.eef_depth, K, np.linalg.inv(T_cam_base))
-    static_rgb, carry = carry_video(bundle.static_rgb, bundle.scene_depth, bundle.eef_depth, K, heights)
+    camera = Camera(bundle.meta["K"], *bundle.eef_depth.shape[1:])
+    heights = eef_height_m(bundle.eef_depth, camera, np.linalg.inv(T_cam_base))
+    static_rgb, carry = carry_video(bundle.static_rgb, bundle.scene_depth, bundle.eef_depth, camera.K, heights)
     return dataclasses.replace(bundle, static_rgb=static_rgb), carry
