@@ -57,6 +57,10 @@ def replay_clip(path: Path, robot: str, grasp: bool) -> dict:
             "velocity_limit_violations": report["velocity_limit_violations"], "grasp": report["grasp"]}
 
 
+def _mean(values: list[float]) -> float | None:
+    return float(np.mean(values)) if values else None
+
+
 def rates(records: list[dict]) -> dict:
     """Success rates over the grasp tasks and over every clip with a moved object, and retargeting figures."""
     def rate(rows: list[dict]) -> dict:
@@ -67,6 +71,9 @@ def rates(records: list[dict]) -> dict:
             "all_moved (as h2r score)": rate(judged),
             "per_task": {t: rate([r for r in judged if r["task"] == t]) for t in sorted({r["task"] for r in judged})},
             "wrist_pos_err_mm_mean": float(np.mean([r["wrist_pos_err_mm"] for r in records])),
+            # where the human's wrist is followed (away from holds and their lead-ins); None with the terms off
+            "wrist_followed_pos_err_mm_mean": _mean([r["grasp"]["wrist_followed_pos_err_mm"]["mean"] for r in records
+                                                     if r["grasp"].get("wrist_followed_frames")]),
             "fingertip_err_mm_mean": float(np.mean([r["fingertip_err_mm"] for r in records])),
             "limit_violations": int(sum(r["joint_limit_violations"] + r["velocity_limit_violations"]
                                         for r in records)),

@@ -5,8 +5,10 @@ cylinder radius and half-height along z; capsule radius and half-length along z;
 frame in the keypoints' camera frame (signed distances: :func:`signed_distance_expr`).
 
 The hand *holds* an object during a run of frames in which one of its keypoints lies within
-``RetargetConfig.grasp_contact_m`` of the object's surface and the object moves (the human's fingertips may
-rest on the table beside it, so their contacts are not copied). The robot then makes its own grasp, fixed in
+``RetargetConfig.grasp_contact_m`` of the object's surface and the object moves and leaves its support (it rises or
+sinks ``LIFTED_M``; the human's fingertips may rest on the table beside it, so their contacts are not copied). An
+object that moves without leaving its support is *pushed*: over the run the hand follows the human's and the grasp
+terms leave it alone (the robot pushes where the human did; kept out, it could not). The robot then makes its own grasp, fixed in
 the object's frame for the run: the thumb (a gripper's first finger) where the grasp axis (:func:`grasp_axis`)
 leaves the object, the other fingers side by side where its opposite leaves it (for a palm-down hand, with
 ``RetargetConfig.grasp_low_m``, rays from up to that far below its centre), each fingertip's centre
@@ -39,7 +41,8 @@ from retarget.errors import RetargetError
 from retarget.spec import THUMB_TIP, RetargetConfig, RetargetSpec
 
 KINDS = ("box", "sphere", "cylinder", "capsule", "ellipsoid")
-MOVED_M = 0.005  # an object held moves this far within a run of frames the hand is at it
+MOVED_M = 0.005  # an object held moves this far within a run of frames the hand is at it ...
+LIFTED_M = 0.01  # ... and rises or sinks this far, along UP (else it slid on its support: a push)
 FINGER_SPACING_M = 0.02  # fingers (not the thumb) side by side on the object, this far apart ...
 FINGER_SPREAD = 0.6  # ... over at most this share of its width: as many fingers as fit (the rest stay off it)
 LOW_SHARE = 0.4  # contacts below an object's centre by at most this share of its half-height (`_depth_m`)
@@ -125,7 +128,7 @@ def signed_distance(points: np.ndarray, params: np.ndarray) -> tuple[np.ndarray,
 
 @dataclass(frozen=True)
 class GraspTargets:
-    """Per frame: the object nearest the hand, whether the hand holds it, and the robot's contact targets."""
+    """Per frame: the object nearest the hand, whether the hand holds or pushes it, and the robot's contact targets."""
 
     object_params: np.ndarray  # (T, PARAMS_PER_OBJECT) the nearest (or held) object, robot base frame
     held: np.ndarray  # (T,) bool: the hand holds it
@@ -133,6 +136,7 @@ class GraspTargets:
     contact_base: np.ndarray  # (T, F, 3) robot fingertip centre targets while held or approaching (base frame)
     touching: np.ndarray  # (T, F) bool: the fingers with a contact (`contact_fingers`); the others stay off the object
     object_index: np.ndarray  # (T,) index into the objects given
+    pushed: np.ndarray  # (T,) bool: the hand pushes the object (it moves, not lifted): no grasp terms, the human's hand
 
     @property
     def num_frames(self) -> int:
@@ -262,8 +266,9 @@ def grasp_targets(keypoints: np.ndarray, valid: np.ndarray, objects: list[Object
     orientations ``R_base_palm (T, 3, 3)``.
 
     A hold is a run of frames in which some keypoint lies within ``grasp_contact_m`` of an object's surface
-    and during which that object moves (``MOVED_M``). The contacts, fixed in the object's frame for the run,
-    are the robot's own grasp (:func:`grasp_axis`), not the human's fingertips (which may rest on the table).
+    and during which that object moves (``MOVED_M``) off its support (``LIFTED_M``; moved without it: a push). The
+    contacts, fixed in the object's frame for the run, are the robot's own grasp (:func:`grasp_axis`), not the
+    human's fingertips (which may rest on the table).
     """
     T = len(keypoints)
     for obj in objects:
@@ -279,7 +284,7 @@ def grasp_targets(keypoints: np.ndarray, valid: np.ndarray, objects: list[Object
     nearest = np.argmin(distance, axis=1)
     object_params = params[np.arange(T), nearest].copy()
     F = len(spec.fingertip_frames)
-    held, approach = np.zeros(T, dtype=bool), np.zeros(T)
+    held, pushed, approach = np.zeros(T, dtype=bool), np.zeros(T, dtype=bool), np.zeros(T)
     contact, touching = np.zeros((T, F, 3)), np.zeros((T, F), dtype=bool)
     thumb = spec.fingertip_keypoints.index(THUMB_TIP) if THUMB_TIP in spec.fingertip_keypoints else -1
     gap = config.grasp_pad_m - config.grasp_squeeze_m
@@ -288,8 +293,13 @@ def grasp_targets(keypoints: np.ndarray, valid: np.ndarray, objects: list[Object
     for k in range(N):
         for start, stop in _runs(distance[:, k] <= config.grasp_contact_m):
             path = params[start:stop, k, 9:12]
-            if np.linalg.norm(path - path[0], axis=1).max() > MOVED_M:
+            if np.linalg.norm(path - path[0], axis=1).max() <= MOVED_M:
+                continue
+            if np.ptp(path @ UP) > LIFTED_M:
                 runs.append((start, stop, k))
+            else:
+                pushed[start:stop] = True
+                object_params[start:stop], nearest[start:stop] = params[start:stop, k], k
     weight_in, progress_in = _lead_in(lead, config.grasp_point / config.fingertip)
     for start, stop, k in runs:
         way_in, active = _local_contacts(params[start, k], R_base_palm[start][:, 0], R_base_palm[start][:, 1], thumb,
@@ -315,8 +325,9 @@ def grasp_targets(keypoints: np.ndarray, valid: np.ndarray, objects: list[Object
                 touching[t] = active
                 object_params[t], nearest[t] = params[t, k], k
     approach[held] = 0.0
+    pushed &= ~held & (approach == 0)
     return GraspTargets(object_params=object_params, held=held, approach=approach, contact_base=contact,
-                        touching=touching, object_index=nearest)
+                        touching=touching, object_index=nearest, pushed=pushed)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:

@@ -8,8 +8,8 @@ self-collision term: spheres of ``collision_radius_m`` at the fingertip and inte
 different fingers must not overlap (a squared hinge, m). Built with ``grasp=True`` it also holds the grasp
 terms of :mod:`retarget.grasp`: while the hand holds the frame's object, each fingertip's signed distance to it
 (m) and its offset from its contact point (m), for the fingers that touch it, the wrist position, fingertip and
-pinch terms then released (weighted by ``1 - held - approach``); in every frame the penetration of the other points
-and of the palm and finger spheres (a squared hinge, m).
+pinch terms then released (weighted by ``1 - held - approach``); in every frame but those of a push the penetration
+of the other points and of the palm and finger spheres (a squared hinge, m).
 """
 
 from __future__ import annotations
@@ -52,8 +52,8 @@ class FrameObjective:
         self.spec, self.config, self.grasp = spec, config, grasp
         self.num_vectors = len(spec.fingertip_frames) + len(spec.intermediate_frames)
         self.pairs = pinch_pairs(spec)
-        # grasp block: the object, its held flag, whether an object is known, the approach weight, the human palm
-        # normal, one contact point per fingertip and whether that finger touches the object
+        # grasp block: the object, its held flag, whether an object is known (and not pushed), the approach weight,
+        # the human palm normal, one contact point per fingertip and whether that finger touches the object
         self.num_grasp = PARAMS_PER_OBJECT + 6 + 4 * len(spec.fingertip_frames) if grasp else 0
         self.num_params = 3 + 9 + 3 * self.num_vectors + 2 * len(self.pairs) + 1 + self.num_grasp + spec.nq + 1
         q = kin.q
@@ -166,7 +166,7 @@ class FrameObjective:
         if grasp is None:
             return [np.zeros((T, self.num_grasp))]
         held, approach = grasp.held & targets.valid, grasp.approach * targets.valid
-        return [grasp.object_params, held[:, None].astype(float), targets.valid[:, None].astype(float),
+        return [grasp.object_params, held[:, None].astype(float), (targets.valid & ~grasp.pushed)[:, None].astype(float),
                 approach[:, None], targets.R_base_palm[:, :, 0],
                 np.where((held | (approach > 0))[:, None], grasp.contact_base.reshape(T, -1), 0.0),
                 grasp.touching.astype(float)]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from retarget.grasp import signed_distance
+from retarget.grasp import LIFTED_M, signed_distance
 from retarget.hand_scale import HandScale
 from retarget.kinematics import CasadiKinematics
 from retarget.spec import RetargetConfig, RetargetSpec
@@ -64,7 +64,9 @@ class Reporter:
     def grasp_report(self, q: np.ndarray, targets: HandTargets, object_names: list[str],
                      config: RetargetConfig) -> dict:
         """Whether the grasp terms were on and, if so, how the fingertips meet the held object (frames held,
-        their gap from the commanded one) and how deep the robot's points reach into the nearest object."""
+        their gap from the commanded one), how deep the robot's points reach into the nearest object and how far
+        the wrist is from the human's in the frames the human's wrist is followed (away from holds and their
+        lead-ins; in those the contacts place the hand)."""
         grasp = targets.grasp
         if grasp is None:
             return {"enabled": False, "note": "no object geometry given: the fingers follow the hand alone"}
@@ -78,13 +80,21 @@ class Reporter:
         touching = held[:, None] & grasp.touching  # (T, F): the fingertips commanded onto the object
         free = np.ones((T, n), dtype=bool)
         free[:, :F] = ~touching
-        overlap = np.maximum(0.0, config.collision_radius_m - distance)[free & valid[:, None]]
+        kept_out = valid & ~grasp.pushed  # a pushed object is touched as the human touches it
+        overlap = np.maximum(0.0, config.collision_radius_m - distance)[free & kept_out[:, None]]
         names = sorted({object_names[i] for i in grasp.object_index[held]})
+        followed = valid & ~grasp.held & (grasp.approach == 0)
+        p_ee = np.array(self._fk.map(T)(q.T)[1]).T  # (T, 3)
+        wrist_err = np.linalg.norm(p_ee - targets.wrist_base, axis=1)[followed]
         return {"enabled": True, "objects": len(object_names), "held_frames": int(held.sum()), "held_objects": names,
+                "pushed_frames": int((grasp.pushed & valid).sum()), "wrist_followed_frames": int(followed.sum()),
+                "wrist_followed_pos_err_mm": summary(1e3 * wrist_err) if self.spec.has_arm else None,
                 "contact_gap_err_mm": summary(1e3 * np.abs(distance[:, :F][touching] - gap)),
                 "squeeze_mm": 1e3 * config.grasp_squeeze_m,
                 "penetration_mm": summary(1e3 * overlap),
-                "note": f"held: a hand keypoint within {1e3 * config.grasp_contact_m:g} mm of an object that moves; "
+                "note": f"held: a hand keypoint within {1e3 * config.grasp_contact_m:g} mm of an object that moves and "
+                        f"rises or sinks {1e3 * LIFTED_M:g} mm (moved without: pushed, the hand left to follow the "
+                        "human's); "
                         f"then each touching fingertip pad is commanded {1e3 * config.grasp_squeeze_m:g} mm into it (the "
                         f"grip; contact_gap_err_mm over those); penetration: of the other points' "
                         f"{1e3 * config.collision_radius_m:g} mm spheres"}

@@ -3,6 +3,8 @@ object (retarget.grasp)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -96,6 +98,7 @@ def test_fingertips_close_on_a_held_object(held_sphere_clip):
     assert grasp["enabled"] and grasp["held_frames"] == 16 and grasp["held_objects"] == ["ball"]
     assert grasp["penetration_mm"]["max"] < 2.0, "the intermediate links and the finger left off stay out of it"
     assert grasp["contact_gap_err_mm"]["max"] < 0.5, "the touching fingertips at their commanded gap (the rest left out)"
+    assert grasp["wrist_followed_frames"] == 0, "held throughout: the contacts place the hand in every frame"
     targets, _ = retargeter.targets(retargeter.observe(keypoints, FPS, "right"), T_CAM_BASE, [sphere])
     touching = targets.grasp.touching[0]
     assert (targets.grasp.touching == touching).all() and touching.tolist() == [True, True, True, False], \
@@ -113,6 +116,18 @@ def test_fingertips_close_on_a_held_object(held_sphere_clip):
     assert np.abs(reach[:, touching] - expected).mean() < 2e-3, "fingertips at the commanded depth in the ball"
     assert (reach[:, ~touching] > sphere.size_m[0]).all(), "the finger that does not fit stays out of the ball"
     assert result.report["joint_limit_violations"] == 0 and result.report["velocity_limit_violations"] == 0
+
+
+def test_away_from_objects_the_report_follows_the_wrist_in_every_frame(held_sphere_clip):
+    retargeter, keypoints, sphere = held_sphere_clip
+    poses = np.tile(sphere.T_cam_object[0], (16, 1, 1))
+    poses[:, 0, 3] += 0.4  # 40 cm to the side, still: never touched, never held
+    far = ObjectGeometry("far", "sphere", sphere.size_m, poses)
+    result = retargeter.retarget(keypoints, FPS, "right", T_cam_base=T_CAM_BASE, objects=[far])
+    grasp = result.report["grasp"]
+    assert grasp["held_frames"] == 0 and grasp["wrist_followed_frames"] == 16
+    assert grasp["wrist_followed_pos_err_mm"] == result.report["wrist_pos_err_mm"]
+    assert grasp["wrist_followed_pos_err_mm"]["max"] < 1.0, "the robot's own motion: its wrist is reached"
 
 
 def test_no_geometry_leaves_the_solution_unchanged_and_says_so(held_sphere_clip):
@@ -163,6 +178,36 @@ def test_the_hand_comes_in_from_a_pregrasp_behind_the_object_and_squeezes_while_
     assert np.allclose(surface_gap(start - 1), config.grasp_pad_m + config.grasp_standoff_m, atol=1e-4), \
         "clear of the surface before the hold"
     assert np.allclose(surface_gap(T - 1), config.grasp_pad_m - config.grasp_squeeze_m, atol=1e-4)
+
+
+def test_an_object_slid_on_its_support_is_pushed_and_left_to_the_human_hand(held_sphere_clip):
+    """A 3 cm ball slid 5 cm along the base's x with the hand 1 cm behind it is pushed, not held: no contacts, no
+    lead-in, and the objective neither keeps the hand out of it nor pulls it in (its penetration terms off there);
+    the same ball lifted 2 cm as it goes is held."""
+    from retarget.grasp import PARAMS_PER_OBJECT, grasp_targets
+
+    retargeter, _, _ = held_sphere_clip
+    spec, config, T = retargeter.spec, retargeter.config, 16
+    poses = np.tile(np.eye(4), (T, 1, 1))
+    poses[:, 0, 3] = np.linspace(0.0, 0.05, T)
+    keypoints = np.zeros((T, 21, 3))
+    keypoints[:, :, 0] = poses[:, None, 0, 3] - 0.04
+    R_base_palm = np.tile(np.eye(3), (T, 1, 1))
+    valid = np.ones(T, dtype=bool)
+    slid = grasp_targets(keypoints, valid, [ObjectGeometry("ball", "sphere", np.array([0.03, 0.0, 0.0]), poses)],
+                         np.eye(4), R_base_palm, spec, config, FPS)
+    assert slid.pushed.all() and not slid.held.any() and not slid.approach.any() and not slid.touching.any()
+    lifted_poses = poses.copy()
+    lifted_poses[:, 2, 3] = np.linspace(0.0, 0.02, T)
+    lifted = grasp_targets(keypoints, valid, [ObjectGeometry("ball", "sphere", np.array([0.03, 0.0, 0.0]),
+                                                             lifted_poses)], np.eye(4), R_base_palm, spec, config, FPS)
+    assert lifted.held.all() and not lifted.pushed.any()
+    objective = retargeter.solvers(True)[0].objective
+    plain = retargeter.targets(retargeter.observe(held_sphere_clip[1], FPS, "right"), T_CAM_BASE)[0]
+    known = 3 + 9 + 3 * objective.num_vectors + 2 * len(objective.pairs) + 1 + PARAMS_PER_OBJECT + 1
+    for grasp, expected in ((slid, 0.0), (lifted, 1.0)):
+        columns = objective.params(dataclasses.replace(plain, grasp=grasp))
+        assert (columns[known] == expected).all(), "the penetration terms off while pushing, on while holding"
 
 
 @pytest.mark.parametrize("low_m, palm_normal, expected_m", [(0.0, (0.0, 0.0, -1.0), 0.0),  # the default: the centre
