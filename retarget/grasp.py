@@ -6,9 +6,9 @@ frame in the keypoints' camera frame (signed distances: :func:`signed_distance_e
 
 The hand *holds* an object during a run of frames in which one of its keypoints lies within
 ``RetargetConfig.grasp_contact_m`` of the object's surface and the object moves and leaves its support (it rises or
-sinks ``LIFTED_M``; the human's fingertips may rest on the table beside it, so their contacts are not copied). An
-object that moves without leaving its support is *pushed*: over the run the hand follows the human's and the grasp
-terms leave it alone (the robot pushes where the human did; kept out, it could not). The robot then makes its own grasp, fixed in
+sinks ``LIFTED_M``; the human's fingertips may rest on the table beside it, so their contacts are not copied). (An
+object that moves without leaving its support is *pushed*: over the run the hand follows the human's and no grasp
+term acts on it; kept out of it, the robot could not push it.) The robot then makes its own grasp, fixed in
 the object's frame for the run: the thumb (a gripper's first finger) where the grasp axis (:func:`grasp_axis`)
 leaves the object, the other fingers side by side where its opposite leaves it (for a palm-down hand, with
 ``RetargetConfig.grasp_low_m``, rays from up to that far below its centre), each fingertip's centre
@@ -136,7 +136,7 @@ class GraspTargets:
     contact_base: np.ndarray  # (T, F, 3) robot fingertip centre targets while held or approaching (base frame)
     touching: np.ndarray  # (T, F) bool: the fingers with a contact (`contact_fingers`); the others stay off the object
     object_index: np.ndarray  # (T,) index into the objects given
-    pushed: np.ndarray  # (T,) bool: the hand pushes the object (it moves, not lifted): no grasp terms, the human's hand
+    pushed: np.ndarray  # (T,) bool: the hand pushes it (it moves, not lifted): the hand follows the human's, no grasp terms
 
     @property
     def num_frames(self) -> int:
