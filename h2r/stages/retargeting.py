@@ -42,7 +42,12 @@ APPROACH_AXES = {"panda_hand": (0.0, 0.0, 1.0)}  # a gripper grasps along its fi
 CONFIG_OVERRIDES: dict[str, dict] = {
     # A parallel gripper has two "fingertips" and no intermediates: its pinch is its whole motion.
     "panda_hand": {"wrist_rotation": 3e2, "pinch": 1e4, "grasp_pad_m": 0.0, "grasp_squeeze_m": 0.01},
-    "allegro_right": {"grasp_pad_m": 0.012},  # the fingertip frames sit at the centres of the 12 mm tip spheres
+    # The fingertip frames sit at the centres of the 12 mm tip spheres. On human motion (issue #22) weaker
+    # intermediate targets and the thumb–finger distances held in every frame (pinch weight 3e3, the ramp of
+    # pinch_start_m / pinch_full_m above any human thumb–finger distance) follow the human's pinch and aperture
+    # better than dex-retargeting's optimizers and reach the fingertips closer (docs/retargeting_human_motion.md).
+    "allegro_right": {"grasp_pad_m": 0.012, "intermediate": 6e2, "pinch": 3e3, "pinch_start_m": 0.3,
+                      "pinch_full_m": 0.25},
     # The Inspire hand's coupled fingers, closed from above, lie on a low object's top unless aimed below its centre.
     **{f"inspire_{side}": {"grasp_low_m": 0.01} for side in ("right", "left")},
 }
