@@ -52,7 +52,8 @@ def add_grasp_option(p: argparse.ArgumentParser) -> None:
     """``--grasp``, shared by ``retarget``, the conversions and ``score``."""
     p.add_argument("--grasp", action="store_true",
                    help="close the fingers on the objects the hand holds, from the clip's object geometry (a simulated "
-                        "human clip's scene); off by default: the terms still pull the wrist tens of mm off the hand; "
+                        "human clip's scene); off by default: the terms still pull the wrist tens of mm off the hand "
+                        "and take 1.5-6 s CPU per 81-frame clip; "
                         "one-arm robots only (a two-arm robot has no grasp terms yet: ignored, and the report says so)")
 
 
