@@ -59,7 +59,7 @@ class Reporter:
         tips = [kin.frame_expr(f)[1] for f in spec.fingertip_frames]
         self._fk = ca.Function("report_fk", [kin.q], [ca.vec(R_ee), p_ee, ca.vertcat(*tips)])
         points = [kin.frame_expr(f)[1] for f in (*spec.fingertip_frames, *spec.intermediate_frames)]
-        self._points = ca.Function("report_points", [kin.q], [ca.vertcat(*points)])
+        self._points = ca.Function("report_points", [kin.q], [ca.vertcat(*points), p_ee])
 
     def grasp_report(self, q: np.ndarray, targets: HandTargets, object_names: list[str],
                      config: RetargetConfig) -> dict:
@@ -71,7 +71,8 @@ class Reporter:
         if grasp is None:
             return {"enabled": False, "note": "no object geometry given: the fingers follow the hand alone"}
         T, F = len(q), len(self.spec.fingertip_frames)
-        points = np.array(self._points.map(T)(q.T)).T.reshape(T, -1, 3)  # (T, F + I, 3) base frame
+        points, p_ee = (np.array(x).T for x in self._points.map(T)(q.T))
+        points = points.reshape(T, -1, 3)  # (T, F + I, 3) base frame; p_ee (T, 3)
         n = points.shape[1]
         distance = signed_distance(points.reshape(-1, 3), np.repeat(grasp.object_params, n, axis=0))[0]
         distance = distance.reshape(T, n)
@@ -84,7 +85,6 @@ class Reporter:
         overlap = np.maximum(0.0, config.collision_radius_m - distance)[free & kept_out[:, None]]
         names = sorted({object_names[i] for i in grasp.object_index[held]})
         followed = valid & ~grasp.held & (grasp.approach == 0)
-        p_ee = np.array(self._fk.map(T)(q.T)[1]).T  # (T, 3)
         wrist_err = np.linalg.norm(p_ee - targets.wrist_base, axis=1)[followed]
         return {"enabled": True, "objects": len(object_names), "held_frames": int(held.sum()), "held_objects": names,
                 "pushed_frames": int((grasp.pushed & valid).sum()), "wrist_followed_frames": int(followed.sum()),

@@ -175,10 +175,10 @@ def arms_conditions(arms: list[ArmPose], camera: Camera, static_rgb: np.ndarray,
     (`h2r.stages.carry`) at the model's size, heights along the first arm's base z axis."""
     model_camera = camera.resized(height, width)
     streams = render_arms_streams(arms, model_camera, T_world_cam)
-    conditions = {**_static_conditions(static_rgb, scene_depth_m, streams.num_frames, height, width),
+    static, depth_m = _resized_static(static_rgb, scene_depth_m, height, width)
+    conditions = {**_static_conditions(static, depth_m, streams.num_frames),
                   "robot_rgb": streams.rgb, "eef_depth": encode_depth(streams.eef_depth_m)}
-    if carry and scene_depth_m is not None:  # on the scene's own frames (a fixed camera's one: its table found once)
-        static, depth_m = _resized_static(static_rgb, scene_depth_m, height, width)
+    if carry and depth_m is not None:  # on the scene's own frames (a fixed camera's one: its table found once)
         conditions["carry_rgb"], _ = carried_static(static, depth_m, streams.eef_depth_m, model_camera, arms[0][2],
                                                     T_world_cam)
     return conditions
@@ -196,7 +196,8 @@ def bundle_conditions(bundle: StreamsBundle, height: int, width: int, trajectory
     """
     scene_depth_m = bundle.scene_depth if (bundle.scene_depth > 0).any() else None
     if trajectory is None:
-        conditions = {**_static_conditions(bundle.static_rgb, scene_depth_m, bundle.num_frames, height, width),
+        conditions = {**_static_conditions(*_resized_static(bundle.static_rgb, scene_depth_m, height, width),
+                                           bundle.num_frames),
                       "robot_rgb": resize_frames(bundle.robot_rgb, height, width),
                       "eef_depth": encode_depth(resize_frames(bundle.eef_depth, height, width, mode="nearest"))}
         return conditions, None
@@ -226,10 +227,8 @@ def _resized_static(static_rgb: np.ndarray, scene_depth_m: np.ndarray | None, he
     return static, resize_frames(np.asarray(scene_depth_m, dtype=np.float32), height, width, mode="nearest")
 
 
-def _static_conditions(static_rgb: np.ndarray, scene_depth_m: np.ndarray | None, T: int, height: int,
-                       width: int) -> dict[str, np.ndarray]:
-    """``static_rgb`` and (when known) ``scene_depth`` at the model's size, T or 1 frames repeated to T."""
-    static, depth_m = _resized_static(static_rgb, scene_depth_m, height, width)
+def _static_conditions(static: np.ndarray, depth_m: np.ndarray | None, T: int) -> dict[str, np.ndarray]:
+    """``static_rgb`` and (when known) ``scene_depth`` from `_resized_static`'s frames, T or 1 frames repeated to T."""
     conditions = {"static_rgb": np.repeat(static, T, axis=0) if len(static) == 1 else static}
     if depth_m is not None:
         conditions["scene_depth"] = encode_depth(np.repeat(depth_m, T, axis=0) if len(depth_m) == 1 else depth_m)
