@@ -79,7 +79,8 @@ def main() -> None:
     result = {"robot": args.robot, "model": args.model, "folders": args.folders, "clips": len(rows), "clips_with_moved_objects": len(moved),
               "rule": {"contact_m": rule.CONTACT_M, "contact_px": rule.CONTACT_PX, "table_gap_m": rule.TABLE_GAP_M, "object_radius_m": rule.OBJECT_RADIUS_M,
                        "max_region": rule.MAX_REGION, "release_frames": rule.RELEASE_FRAMES,
-                       "lift_m": rule.LIFT_M, "place_m": rule.PLACE_M},
+                       "lift_m": rule.LIFT_M, "place_m": rule.PLACE_M, "push_speed_m": rule.PUSH_SPEED_M,
+                       "push_level_m": rule.PUSH_LEVEL_M, "pushed_m": rule.PUSHED_M},
               "summary": summary, "per_clip": rows}
     out = Path(args.output)
     tmp = out.with_suffix(".tmp")

@@ -48,7 +48,7 @@ SUMMARY_FILE = "summary.json"
 class PrepareConfig:
     """Clip length and size, the robot signal to render, the held-out share (by episode), the fixed cameras'
     static context (one of ``STATIC_CONTEXTS``), and whether clips with a scene depth also hold the decided carry
-    (``carry_rgb``: the static context with what the robot lifts moved along, `h2r.stages.carry`)."""
+    (``carry_rgb``: the static context with what the robot lifts or pushes moved along, `h2r.stages.carry`)."""
 
     frames: int = FRAMES
     height: int = HEIGHT

@@ -7,8 +7,8 @@ Methods, each scored against the clip's target ``video`` with ``worldmodel.metri
 * ``static``: the static context (``static_rgb``) as is: a scene that never changes;
 * ``composite``: the rendered robot pasted over the static context wherever ``robot_rgb`` is not black.
 
-With ``carry`` the model is given the clip's ``carry_rgb`` (the static context with what the robot lifts moved
-along by a fixed rule, as ``h2r convert`` gives it) in place of ``static_rgb``, and ``composite carried`` scores
+With ``carry`` the model is given the clip's ``carry_rgb`` (the static context with what the robot lifts or pushes
+moved along by a fixed rule, as ``h2r convert`` gives it) in place of ``static_rgb``, and ``composite carried`` scores
 the rendered robot over it: the rule without a model. The other baselines keep the static context as it was.
 
 ``blurred`` makes a control for the moving-object metric: the static context under a Gaussian blur. On

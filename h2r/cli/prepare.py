@@ -29,7 +29,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--heldout", type=float, default=0.1, help="share of episodes held out (default 0.1)")
     p.add_argument("--carry", action=argparse.BooleanOptionalAction, default=True,
                    help="also store the decided carry (carry_rgb: the static context with what the end effector lifts "
-                        "moved with it, h2r.stages.carry), which `h2r eval` gives the model as convert does "
+                        "or pushes moved with it, h2r.stages.carry), which `h2r eval` gives the model as convert does "
                         "(default on; needs the scene depth)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing non-empty output folder")
     p.set_defaults(func=run)

@@ -1,4 +1,4 @@
-"""Decided carry: the static context with the object the end effector lifts moved along with it.
+"""Decided carry: the static context with the object the end effector lifts or pushes moved along with it.
 
 A world model that predicts the mean hedges on whether and where a touched object moves; this rule commits, on the
 rendered streams alone (no object model, no physics), and hands the model a static context in which the object is
@@ -9,13 +9,20 @@ already where the hand takes it:
 - grasp: from the first frame with contact, the object is what stands on the table there: the scene pixels over
   ``TABLE_GAP_M`` above the table plane (the scene depth's dominant plane) and within ``OBJECT_RADIUS_M`` of the
   contact, connected in the image to the contact pixels (none when that covers over ``MAX_REGION`` of the image);
-- carry: the object moves with the centroid of the end-effector depth in the image. Let go (no contact for
-  ``RELEASE_FRAMES`` frames) before the end effector has risen ``LIFT_M`` above its height at the grasp, it was no
-  grasp (a brush or a push): it stays put. Once lifted, it is carried until the end effector comes back within
-  ``PLACE_M`` of that height (put down), and stays where it was left. Its place (``HOLE_PX`` wider) shows the static frame inpainted.
+- carry: the object moves with the centroid of the end-effector depth in the image; once the end effector has risen
+  ``LIFT_M`` above its height at the grasp, until it comes back within ``PLACE_M`` of that height (put down), then
+  it stays where it was left;
+- push: until the lift, the end effector may push it along the table instead: in each frame in which the end
+  effector moves horizontally (``PUSH_SPEED_M`` or more) with points below the object's top, level with it across
+  that motion, the object goes on ahead of those points' leading edge, by at most as far as the end effector moved
+  (a rigid translation, on the object's points seen in the scene depth). Pushed ``PUSHED_M`` or more, it moves so
+  and not with the centroid, and when the end effector lets go (no contact for ``RELEASE_FRAMES`` frames) or rises
+  it stays where it was pushed to (a pushed object is not then lifted); let go before lifting and pushed less, it
+  was a brush and stays put.
 
-Heights are along the robot base's z axis (the base stands on the table plane). For two arms the end-effector
-depth of both hands counts as one (a two-handed lift moves with the hands' centroid).
+Its place (``HOLE_PX`` wider) shows the static frame inpainted. Heights and the horizontal are along the robot base's
+z axis (the base stands on the table plane). For two arms the end-effector depth of both hands counts as one (a
+two-handed lift moves with the hands' centroid).
 """
 
 from __future__ import annotations
@@ -45,17 +52,23 @@ MAX_REGION = 0.15
 RELEASE_FRAMES = 3
 LIFT_M = 0.03
 PLACE_M = 0.015
+PUSH_SPEED_M = 0.002  # per frame: slower horizontal motion pushes nothing (a grasp's descent, noise)
+PUSH_LEVEL_M = 0.005  # the end effector's points count this far past the object's sides across the push
+PUSHED_M = 0.03
 
 
 @dataclass(frozen=True)
 class Carry:
-    """What the rule decided: the object is carried over frames ``[start, end)`` and left where it was at ``end``
-    (``start`` None: nothing carried); its size in pixels, and its last image offset (x, y) in pixels."""
+    """What the rule decided: the object is carried (or, ``pushed``, pushed) over frames ``[start, end)`` and left
+    where it was at ``end`` (``start`` None: nothing moved); its size in pixels, and its last image offset (x, y) in
+    pixels."""
 
     start: int | None = None
     end: int | None = None
     object_px: int = 0
     offset_px: tuple[float, float] = (0.0, 0.0)
+    pushed: bool = False
+    pushed_m: float = 0.0  # how far the end effector pushed it before lifting it or letting go
 
     def report(self) -> dict:
         """JSON-ready fields."""
@@ -104,28 +117,52 @@ def _centroid(eef_depth_m: np.ndarray) -> np.ndarray | None:
     return np.array([xs.mean(), ys.mean()]) if len(xs) else None
 
 
-def eef_height_m(eef_depth_m: np.ndarray, camera: Camera, T_cam_up: np.ndarray) -> np.ndarray:
-    """(T,) height (z of the frame ``T_cam_up`` (T, 4, 4) or one (4, 4), the camera's pose in a z-up frame) of the
-    mean point of each frame's end-effector depth ``(T, H, W)`` m; NaN where none is drawn."""
-    poses = np.broadcast_to(T_cam_up, (len(eef_depth_m), 4, 4))
-    heights = np.full(len(eef_depth_m), np.nan)
-    for t, (depth, pose) in enumerate(zip(eef_depth_m, poses)):
-        v, u = np.nonzero(depth > 0)
-        if len(u):
-            p_cam = camera.backproject(u, v, depth[v, u]).mean(axis=0)
-            heights[t] = (pose[:3, :3] @ p_cam + pose[:3, 3])[2]
-    return heights
+def _base_points(depth_m: np.ndarray, mask: np.ndarray, camera: Camera, T_base_cam: np.ndarray) -> np.ndarray:
+    """(N, 3) robot-base-frame points of the ``mask`` pixels of ``depth_m`` (H, W) seen by ``camera`` at
+    ``T_base_cam`` (4, 4)."""
+    v, u = np.nonzero(mask)
+    points_cam = camera.backproject(u, v, depth_m[v, u])
+    return points_cam @ T_base_cam[:3, :3].T + T_base_cam[:3, 3]
+
+
+def push_step(object_base: np.ndarray, eef_before: np.ndarray, eef_now: np.ndarray) -> np.ndarray:
+    """(3,) how far the end effector, its points ``eef_before`` then ``eef_now`` (N, 3) in the base frame, pushes
+    the object of points ``object_base`` (M, 3) along the table in one frame: how far its leading edge (of the
+    points below the object's top) passed the object's near side, at most its travel (zero where the rule of the
+    module docstring sees no push, or the object lies behind those points)."""
+    if not len(eef_before) or not len(eef_now) or not len(object_base):
+        return np.zeros(3)
+    motion = eef_now.mean(axis=0) - eef_before.mean(axis=0)
+    motion[2] = 0.0
+    travel = float(np.linalg.norm(motion))
+    if travel < PUSH_SPEED_M:
+        return np.zeros(3)
+    along = motion / travel
+    across = np.array([-along[1], along[0], 0.0])
+    low = eef_now[eef_now[:, 2] < object_base[:, 2].max()]
+    if not len(low):
+        return np.zeros(3)
+    side = object_base @ across
+    level = object_base[(side >= (low @ across).min() - PUSH_LEVEL_M) & (side <= (low @ across).max() + PUSH_LEVEL_M)]
+    if not len(level):
+        return np.zeros(3)
+    if (level @ along).max() < (low @ along).min():  # behind the end effector
+        return np.zeros(3)
+    return float(np.clip((low @ along).max() - (level @ along).min(), 0.0, travel)) * along
 
 
 def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: np.ndarray, K: np.ndarray,
-                eef_height: np.ndarray) -> tuple[np.ndarray, Carry]:
-    """(T, H, W, 3) uint8: the static frames with the grasped object carried by the rule of the module docstring
-    (``static_rgb`` and ``scene_depth_m`` T or 1 frames, ``eef_depth_m`` (T, H, W), ``K`` (3, 3) their
-    intrinsics, ``eef_height`` (T,) m), and what was carried."""
+                T_cam_base: np.ndarray) -> tuple[np.ndarray, Carry]:
+    """(T, H, W, 3) uint8: the static frames with the grasped or pushed object moved by the rule of the module
+    docstring (``static_rgb`` and ``scene_depth_m`` T or 1 frames, ``eef_depth_m`` (T, H, W), ``K`` (3, 3) their
+    intrinsics, ``T_cam_base`` (T, 4, 4) or (4, 4) the robot base in the camera's frame), and what was moved."""
     T, H, W = eef_depth_m.shape
     camera = Camera(K, H, W)
+    T_cam_base = np.broadcast_to(T_cam_base, (T, 4, 4))
+    T_base_cam = np.linalg.inv(T_cam_base)
     static = np.broadcast_to(static_rgb, (T, H, W, 3))
     scene = np.broadcast_to(scene_depth_m, (T, H, W))
+    eef = [_base_points(eef_depth_m[t], eef_depth_m[t] > 0, camera, T_base_cam[t]) for t in range(T)]
     stood = {}  # scene frame -> its `standing_points` (a fixed camera's one scene frame: found once)
     out = static.copy()
     region, grasped_at, lifted, placed, offset, missed, placed_at = None, 0, False, False, np.zeros(2), 0, T
@@ -143,18 +180,28 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
             image, grasped_at, lifted, missed, offset = np.array(static[t]), t, False, 0, np.zeros(2)
             place = cv2.dilate(region.astype(np.uint8), np.ones((2 * HOLE_PX + 1,) * 2, np.uint8)) > 0
             hole = cv2.inpaint(image, place.astype(np.uint8) * 255, 5, cv2.INPAINT_TELEA)
-            height0 = eef_height[t]
+            height0 = eef[t][:, 2].mean()
+            object_base = _base_points(scene[t], region, camera, T_base_cam[t])
+            centre, pushed = object_base.mean(axis=0), np.zeros(3)
         if region is None:
             continue
-        rise = eef_height[t] - height0
+        rise = eef[t][:, 2].mean() - height0 if len(eef[t]) else np.nan
         missed = 0 if touching.any() or lifted else missed + 1
-        if not lifted and missed > RELEASE_FRAMES:  # let go before lifting: not a grasp, the object stays put
-            out[grasped_at:t] = static[grasped_at:t]
-            region = None
-            continue
-        lifted = lifted or rise > LIFT_M
+        if not lifted and not placed and t > grasped_at:
+            pushed = pushed + push_step(object_base + pushed, eef[t - 1], eef[t])
+        was_pushed = np.linalg.norm(pushed) >= PUSHED_M
+        if was_pushed and not lifted and not placed:
+            ends = camera.project(np.stack([centre, centre + pushed]) @ T_cam_base[t][:3, :3].T + T_cam_base[t][:3, 3])
+            offset = ends[1] - ends[0]
+        if not lifted and not placed and (missed > RELEASE_FRAMES or (was_pushed and rise > LIFT_M)):
+            if not was_pushed:  # let go before lifting, not pushed: a brush, it stays put
+                out[grasped_at:t] = static[grasped_at:t]
+                region = None
+                continue
+            placed, placed_at = True, t - missed + 1  # let go or risen after a push: it stays where pushed to
+        lifted = lifted or (not placed and rise > LIFT_M)
         now = _centroid(eef_depth_m[t])
-        if not placed and now is not None:
+        if not was_pushed and not placed and now is not None:
             offset = now - start
         if lifted and not placed and rise < PLACE_M:  # put down here: it stays where the hand is now
             placed, placed_at = True, t + 1
@@ -164,16 +211,16 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
         out[t] = np.where(moved_region[..., None], moved, np.where(place[..., None], hole, static[t]))
     if region is None:
         return out, Carry()
-    return out, Carry(grasped_at, placed_at, int(region.sum()), (float(offset[0]), float(offset[1])))
+    return out, Carry(grasped_at, placed_at, int(region.sum()), (float(offset[0]), float(offset[1])),
+                      pushed=not lifted, pushed_m=float(np.linalg.norm(pushed)))
 
 
 def carried_static(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: np.ndarray, camera: Camera,
                    T_cam_base: np.ndarray, T_world_cam: np.ndarray | None = None) -> tuple[np.ndarray, Carry]:
-    """`carry_video` of streams in ``camera``, heights along the z axis of the robot base at ``T_cam_base`` (4, 4)
-    (for a moving camera, at its first frame, the camera's path ``T_world_cam (T, 4, 4)``)."""
+    """`carry_video` of streams in ``camera``, the robot base at ``T_cam_base`` (4, 4) (for a moving camera, at its
+    first frame, the camera's path ``T_world_cam (T, 4, 4)``)."""
     T_cam_base_t = camera_poses_of_base(T_cam_base, len(eef_depth_m), T_world_cam)
-    heights = eef_height_m(eef_depth_m, camera, np.linalg.inv(T_cam_base_t))
-    return carry_video(static_rgb, scene_depth_m, eef_depth_m, camera.K, heights)
+    return carry_video(static_rgb, scene_depth_m, eef_depth_m, camera.K, T_cam_base_t)
 
 
 def carry_bundle(bundle: StreamsBundle, trajectory: Trajectory | BimanualTrajectory,

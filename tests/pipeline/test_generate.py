@@ -86,7 +86,8 @@ def test_carry_is_the_static_context_the_model_is_given(short_clip, random_check
     for name, extra in (("plain", ("--no-carry",)), ("carried", ())):
         assert main(["convert", str(short_clip), "-o", str(tmp_path / name), *model, *SAMPLING, *extra]) == 0
     plain, carried = (json.loads((tmp_path / n / "report.json").read_text())["generate"] for n in ("plain", "carried"))
-    assert plain["carry"] is None and set(carried["carry"]) == {"start", "end", "object_px", "offset_px"}
+    assert plain["carry"] is None
+    assert set(carried["carry"]) == {"start", "end", "object_px", "offset_px", "pushed", "pushed_m"}
     stored = load_streams(tmp_path / "carried" / "streams")
     expected, decided = carry.carry_bundle(stored, load_trajectory(tmp_path / "carried" / "trajectory.npz"))
     assert decided.report() == carried["carry"]
