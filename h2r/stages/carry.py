@@ -212,7 +212,7 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
     if region is None:
         return out, Carry()
     return out, Carry(grasped_at, placed_at, int(region.sum()), (float(offset[0]), float(offset[1])),
-                      pushed=not lifted, pushed_m=float(np.linalg.norm(pushed)))
+                      pushed=bool(np.linalg.norm(pushed) >= PUSHED_M and not lifted), pushed_m=float(np.linalg.norm(pushed)))
 
 
 def carried_static(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: np.ndarray, camera: Camera,
