@@ -21,8 +21,9 @@ import numpy as np
 import torch
 
 from worldmodel.checkpoint import load_checkpoint, resolve
+from worldmodel.data import to_unit_range
 from worldmodel.sample import generate
-from worldmodel.unet import ROBOT_LOGIT
+from worldmodel.unet import ROBOT_GAIN, ROBOT_OFFSET, relight_params, robot_drawn, robot_opacity
 
 RESULTS = Path(__file__).resolve().parent / "results" / "robot_appearance.json"
 MIN_PX = 50  # clips with fewer rendered-robot pixels in the window are left out
@@ -44,14 +45,13 @@ def clip_appearance(model: torch.nn.Module, path: Path, mask_path: Path, frames:
     conditions = {key: clip[key][:frames] for key in ("robot_rgb", "eef_depth", "scene_depth")}
     conditions["static_rgb"] = clip["carry_rgb"][:frames]
     video, out = head_output(model, conditions)
-    drawn = conditions["robot_rgb"].max(axis=-1) > 1  # (T, H, W): the render is black where no robot is drawn
-    if drawn.sum() < MIN_PX:
+    drawn = robot_drawn(to_unit_range(conditions["robot_rgb"]).transpose(0, 1))  # (T, 1, H, W)
+    mask = drawn[:, 0].bool()
+    if mask.sum() < MIN_PX:
         return None
-    drawn_t = torch.from_numpy(drawn)
-    opacity = torch.sigmoid(out[:, 2] + 2 * ROBOT_LOGIT * drawn_t.float())[drawn_t]
-    gain = (2 * torch.sigmoid(out[:, 7:10])).permute(0, 2, 3, 1)[drawn_t]
-    offset = torch.tanh(out[:, 10:13]).permute(0, 2, 3, 1)[drawn_t]
-    both = drawn & (logged["robot_rgb"][:frames].max(axis=-1) > 1)
+    opacity = robot_opacity(out, drawn)[:, 0][mask]
+    gain, offset = (x.permute(0, 2, 3, 1)[mask] for x in relight_params(out[:, ROBOT_GAIN], out[:, ROBOT_OFFSET]))
+    both = (mask & robot_drawn(to_unit_range(logged["robot_rgb"][:frames]).transpose(0, 1))[:, 0].bool()).numpy()
     grey = {name: frames_rgb[:frames].astype(float).mean(axis=-1)[both]
             for name, frames_rgb in (("model", video), ("truth", clip["video"]), ("render", clip["robot_rgb"]))}
     return {"opacity": float(opacity.mean()), "gain": float(gain.mean()), "offset": float(offset.mean()),

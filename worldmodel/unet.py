@@ -39,6 +39,7 @@ CARRY_MARGIN = 0.1  # [-1, 1] units: candidates nearer than this to each other s
 ROBOT_LOGIT = 4.0  # initial robot opacity: sigmoid(+4) on rendered robot pixels, sigmoid(-4) elsewhere
 # flow (x, y), robot opacity, new-content opacity, new-content colour, robot colour gain, robot colour offset
 HEAD_CHANNELS = 2 + 1 + 1 + 3 + 3 + 3
+ROBOT_GAIN, ROBOT_OFFSET = slice(7, 10), slice(10, 13)  # the head's robot colour gain and offset channels
 EEF_DRAWN = -1 + 1 / 255  # end-effector depth codes >= 1 (in [-1, 1] units) are drawn pixels, code 0 is none
 
 
@@ -188,11 +189,9 @@ class VideoUNet(PixelSpaceModel):
         x0 = (1 - a_new) * warped + a_new * rgb_new
         if self.draws_robot:
             robot = cond_f[:, 3:6]
-            # the rendered robot's pixels are where its mask is: non-black render
-            drawn = (robot.amax(dim=1, keepdim=True) > -0.99).to(z.dtype)
-            a_robot = torch.sigmoid(out[:, 2:3] + 2 * ROBOT_LOGIT * drawn)
+            a_robot = robot_opacity(out, robot_drawn(robot))
             lit = robot if light is None else colour_transform(robot, light)
-            x0 = a_robot * relight(lit, out[:, 7:10], out[:, 10:13]) + (1 - a_robot) * x0
+            x0 = a_robot * relight(lit, out[:, ROBOT_GAIN], out[:, ROBOT_OFFSET]) + (1 - a_robot) * x0
         return x0.view(batch, frames, 3, height, width).transpose(1, 2)
 
     def carry_gate_loss(self, video: torch.Tensor) -> torch.Tensor:
@@ -261,10 +260,27 @@ def colour_transform(rgb: torch.Tensor, params: torch.Tensor) -> torch.Tensor:
     return out * 2 - 1
 
 
+def robot_drawn(robot: torch.Tensor) -> torch.Tensor:
+    """(N, 1, H, W) 1 where the rendered robot ``robot`` (N, 3, H, W) in [-1, 1] units is drawn (not black), else 0."""
+    return (robot.amax(dim=1, keepdim=True) > -0.99).to(robot.dtype)
+
+
+def robot_opacity(out: torch.Tensor, drawn: torch.Tensor) -> torch.Tensor:
+    """(N, 1, H, W) the robot's opacity from the head's output ``out`` (N, HEAD_CHANNELS, H, W), leaning to the
+    render where it is ``drawn`` (`robot_drawn`)."""
+    return torch.sigmoid(out[:, 2:3] + 2 * ROBOT_LOGIT * drawn)
+
+
+def relight_params(gain_logit: torch.Tensor, offset_logit: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """`relight`'s intensity gain ``2 sigmoid(gain_logit)`` (0..2, 1 at 0) and offset ``tanh(offset_logit)`` (half the
+    range either way, 0 at 0)."""
+    return torch.sigmoid(gain_logit) * 2, torch.tanh(offset_logit)
+
+
 def relight(rgb: torch.Tensor, gain_logit: torch.Tensor, offset_logit: torch.Tensor) -> torch.Tensor:
-    """``rgb`` ([-1, 1] units) with its [0, 1] intensity scaled by ``2 sigmoid(gain_logit)`` (0..2, 1 at 0) and
-    shifted by ``tanh(offset_logit)`` (half the range either way, 0 at 0); all (N, 3, H, W)."""
-    return (rgb + 1) * torch.sigmoid(gain_logit) * 2 - 1 + torch.tanh(offset_logit)
+    """``rgb`` ([-1, 1] units) with its [0, 1] intensity scaled and shifted by `relight_params`; all (N, 3, H, W)."""
+    gain, offset = relight_params(gain_logit, offset_logit)
+    return (rgb + 1) * gain - 1 + offset
 
 
 def warp(image: torch.Tensor, flow_px: torch.Tensor) -> torch.Tensor:

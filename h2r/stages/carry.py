@@ -163,6 +163,7 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
     static = np.broadcast_to(static_rgb, (T, H, W, 3))
     scene = np.broadcast_to(scene_depth_m, (T, H, W))
     eef = [_base_points(eef_depth_m[t], eef_depth_m[t] > 0, camera, T_base_cam[t]) for t in range(T)]
+    heights = np.array([points[:, 2].mean() if len(points) else np.nan for points in eef])  # (T,) NaN: none drawn
     stood = {}  # scene frame -> its `standing_points` (a fixed camera's one scene frame: found once)
     out = static.copy()
     region, grasped_at, lifted, placed, offset, missed, placed_at = None, 0, False, False, np.zeros(2), 0, T
@@ -180,16 +181,16 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
             image, grasped_at, lifted, missed, offset = np.array(static[t]), t, False, 0, np.zeros(2)
             place = cv2.dilate(region.astype(np.uint8), np.ones((2 * HOLE_PX + 1,) * 2, np.uint8)) > 0
             hole = cv2.inpaint(image, place.astype(np.uint8) * 255, 5, cv2.INPAINT_TELEA)
-            height0 = eef[t][:, 2].mean()
+            height0 = heights[t]
             object_base = _base_points(scene[t], region, camera, T_base_cam[t])
             centre, pushed = object_base.mean(axis=0), np.zeros(3)
         if region is None:
             continue
-        rise = eef[t][:, 2].mean() - height0 if len(eef[t]) else np.nan
+        rise = heights[t] - height0
         missed = 0 if touching.any() or lifted else missed + 1
         if not lifted and not placed and t > grasped_at:
             pushed = pushed + push_step(object_base + pushed, eef[t - 1], eef[t])
-        was_pushed = np.linalg.norm(pushed) >= PUSHED_M
+        was_pushed = bool(np.linalg.norm(pushed) >= PUSHED_M)
         if was_pushed and not lifted and not placed:
             ends = camera.project(np.stack([centre, centre + pushed]) @ T_cam_base[t][:3, :3].T + T_cam_base[t][:3, 3])
             offset = ends[1] - ends[0]
@@ -212,7 +213,7 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
     if region is None:
         return out, Carry()
     return out, Carry(grasped_at, placed_at, int(region.sum()), (float(offset[0]), float(offset[1])),
-                      pushed=bool(np.linalg.norm(pushed) >= PUSHED_M and not lifted), pushed_m=float(np.linalg.norm(pushed)))
+                      pushed=was_pushed and not lifted, pushed_m=float(np.linalg.norm(pushed)))
 
 
 def carried_static(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: np.ndarray, camera: Camera,
