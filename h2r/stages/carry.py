@@ -117,12 +117,16 @@ def _centroid(eef_depth_m: np.ndarray) -> np.ndarray | None:
     return np.array([xs.mean(), ys.mean()]) if len(xs) else None
 
 
-def _base_points(depth_m: np.ndarray, mask: np.ndarray, camera: Camera, T_base_cam: np.ndarray) -> np.ndarray:
-    """(N, 3) robot-base-frame points of the ``mask`` pixels of ``depth_m`` (H, W) seen by ``camera`` at
+def _moved(points: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """(N, 3) ``points`` (N, 3) through the pose ``T`` (4, 4)."""
+    return points @ T[:3, :3].T + T[:3, 3]
+
+
+def _drawn_points(depth_m: np.ndarray, camera: Camera, T_base_cam: np.ndarray) -> np.ndarray:
+    """(N, 3) robot-base-frame points of the drawn pixels of ``depth_m`` (H, W) seen by ``camera`` at
     ``T_base_cam`` (4, 4)."""
-    v, u = np.nonzero(mask)
-    points_cam = camera.backproject(u, v, depth_m[v, u])
-    return points_cam @ T_base_cam[:3, :3].T + T_base_cam[:3, 3]
+    v, u = np.nonzero(depth_m > 0)
+    return _moved(camera.backproject(u, v, depth_m[v, u]), T_base_cam)
 
 
 def push_step(object_base: np.ndarray, eef_before: np.ndarray, eef_now: np.ndarray) -> np.ndarray:
@@ -162,7 +166,7 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
     T_base_cam = np.linalg.inv(T_cam_base)
     static = np.broadcast_to(static_rgb, (T, H, W, 3))
     scene = np.broadcast_to(scene_depth_m, (T, H, W))
-    eef = [_base_points(eef_depth_m[t], eef_depth_m[t] > 0, camera, T_base_cam[t]) for t in range(T)]
+    eef = [_drawn_points(eef_depth_m[t], camera, T_base_cam[t]) for t in range(T)]
     heights = np.array([points[:, 2].mean() if len(points) else np.nan for points in eef])  # (T,) NaN: none drawn
     stood = {}  # scene frame -> its `standing_points` (a fixed camera's one scene frame: found once)
     out = static.copy()
@@ -182,7 +186,7 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
             place = cv2.dilate(region.astype(np.uint8), np.ones((2 * HOLE_PX + 1,) * 2, np.uint8)) > 0
             hole = cv2.inpaint(image, place.astype(np.uint8) * 255, 5, cv2.INPAINT_TELEA)
             height0 = heights[t]
-            object_base = _base_points(scene[t], region, camera, T_base_cam[t])
+            object_base = _moved(stood[key][0][region], T_base_cam[t])
             centre, pushed = object_base.mean(axis=0), np.zeros(3)
         if region is None:
             continue
@@ -192,7 +196,7 @@ def carry_video(static_rgb: np.ndarray, scene_depth_m: np.ndarray, eef_depth_m: 
             pushed = pushed + push_step(object_base + pushed, eef[t - 1], eef[t])
         was_pushed = bool(np.linalg.norm(pushed) >= PUSHED_M)
         if was_pushed and not lifted and not placed:
-            ends = camera.project(np.stack([centre, centre + pushed]) @ T_cam_base[t][:3, :3].T + T_cam_base[t][:3, 3])
+            ends = camera.project(_moved(np.stack([centre, centre + pushed]), T_cam_base[t]))
             offset = ends[1] - ends[0]
         if not lifted and not placed and (missed > RELEASE_FRAMES or (was_pushed and rise > LIFT_M)):
             if not was_pushed:  # let go before lifting, not pushed: a brush, it stays put
