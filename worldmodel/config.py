@@ -141,6 +141,7 @@ class TrainConfig:
     crop_hw: tuple[int, int] = (0, 0)  # train on (H, W) crops of each clip [px] (fully convolutional models); 0: whole frame
     crop_focus: float = 0.75   # share of crops centred on a robot or moving-object pixel (the rest uniform)
     carry_gate_weight: float = 0.0  # weight of the carry gate's own loss (`VideoUNet.carry_gate_loss`; carry_eef)
+    carry_share: float = 0.0  # share of samples given the clip's decided carry (carry_rgb) as static context, as convert does
     logit_mean: float = 0.0   # training noise levels: sigmoid(N(logit_mean, logit_std)), then shifted
     logit_std: float = 1.0
     log_every: int = 10
@@ -164,7 +165,7 @@ class TrainConfig:
             raise WorldModelError(f"lr must be > 0, got {self.lr}")
         if min(self.crop_hw) < 0 or (0 in self.crop_hw and max(self.crop_hw) > 0):
             raise WorldModelError(f"crop_hw must be two sizes > 0, or (0, 0) for whole frames, got {self.crop_hw}")
-        for name in ("ema_decay", "cond_dropout", "min_lr_ratio", "crop_focus"):
+        for name in ("ema_decay", "cond_dropout", "min_lr_ratio", "crop_focus", "carry_share"):
             if not 0 <= getattr(self, name) <= 1:
                 raise WorldModelError(f"{name} must be in [0, 1], got {getattr(self, name)}")
         if not self.carry_gate_weight >= 0:

@@ -95,13 +95,14 @@ class ClipDataset(Dataset):
     An item is ``{"video": (3,T,H,W), "streams": (3S,T,H,W), "state": (T,D)}``: images in [-1, 1],
     streams in ``layout.required`` order (static RGB first); with ``moving``, also ``"moving"``: the
     (T,H,W) bool moving-object pixels of ``metrics.clip_moving_mask`` (clips must have ``robot_rgb``);
-    with ``focus``, also ``"focus"``: those pixels united with the rendered robot's, (T,H,W) bool.
+    with ``focus``, also ``"focus"``: those pixels united with the rendered robot's, (T,H,W) bool; with
+    ``carry``, also ``"carry"``: the clip's decided carry (its static RGB with what the robot moves), (3,T,H,W).
     States of different sizes (embodiments with more or fewer hand joints) are zero-padded to ``state_dim``
     (default: the largest in the split).
     """
 
     def __init__(self, root: str | os.PathLike, split: str, layout: Layout, moving: bool = False,
-                 focus: bool = False, state_dim: int | None = None):
+                 focus: bool = False, state_dim: int | None = None, carry: bool = False):
         if split not in SPLITS:
             raise WorldModelError(f"split {split!r} is not one of {', '.join(SPLITS)}")
         root = Path(root)
@@ -118,7 +119,10 @@ class ClipDataset(Dataset):
             raise WorldModelError(f"clip {self.paths[0].name} has no robot_rgb, which the moving-object loss weight "
                                   "and robot-centred crops need; prepare clips with a robot render, or train with "
                                   "moving_weight 1 and crop_hw [0, 0]")
-        self.moving, self.focus = moving, focus
+        if carry and CARRY_STREAM not in first:
+            raise WorldModelError(f"clip {self.paths[0].name} has no {CARRY_STREAM} (the decided carry), which "
+                                  "carry_share needs; prepare the clips again without --no-carry, or set carry_share: 0")
+        self.moving, self.focus, self.carry = moving, focus, carry
         self.shape = tuple(first["video"].shape)  # (T, H, W, 3)
         widest = max(headers[p][1] for p in self.paths)
         if state_dim is not None and widest > state_dim:
@@ -137,6 +141,8 @@ class ClipDataset(Dataset):
         streams = torch.cat([to_unit_range(clip[name]) for name in self.layout.required], dim=0)
         item = {"video": to_unit_range(clip["video"]), "streams": streams,
                 "state": torch.from_numpy(pad_state(clip["state"], self.state_dim))}
+        if self.carry:
+            item["carry"] = to_unit_range(clip[CARRY_STREAM])
         if self.moving or self.focus:
             moving = clip_moving_mask(clip)
             if self.moving:

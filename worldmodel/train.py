@@ -81,11 +81,14 @@ def sample_generator(seed: int, index: int) -> torch.Generator:
 
 
 def make_batch(dataset: ClipDataset, samples: list[tuple[int, int]], frames: int, seed: int,
-               random_crop: bool, crop_hw: tuple[int, int] = (0, 0), crop_focus: float = 0.0) -> dict[str, Any]:
+               random_crop: bool, crop_hw: tuple[int, int] = (0, 0), crop_focus: float = 0.0,
+               carry_share: float = 0.0) -> dict[str, Any]:
     """Load and crop ``(sample key, clip index)`` pairs; attach each sample's generator.
 
     With ``random_crop`` a random window of ``frames`` frames is taken; with ``crop_hw`` also a spatial
-    crop, centred (with probability ``crop_focus``) on a random robot or moving-object pixel."""
+    crop, centred (with probability ``crop_focus``) on a random robot or moving-object pixel. With
+    probability ``carry_share`` a sample's static context is its clip's decided carry (a dataset with
+    ``carry``)."""
     videos, streams, states, moving, gens = [], [], [], [], []
     for key, clip_index in samples:
         gen = sample_generator(seed, key)
@@ -95,7 +98,10 @@ def make_batch(dataset: ClipDataset, samples: list[tuple[int, int]], frames: int
         rows, cols = (_crop_window(item["focus"][start:start + frames], crop_hw, crop_focus, gen)
                       if max(crop_hw) > 0 else (slice(None), slice(None)))
         videos.append(item["video"][:, start:start + frames, rows, cols])
-        streams.append(item["streams"][:, start:start + frames, rows, cols])
+        clip_streams = item["streams"]
+        if carry_share > 0 and float(torch.rand((), generator=gen)) < carry_share:
+            clip_streams = torch.cat([item["carry"], clip_streams[3:]])  # static RGB is the first stream
+        streams.append(clip_streams[:, start:start + frames, rows, cols])
         states.append(item["state"][start:start + frames])
         if "moving" in item:
             moving.append(item["moving"][start:start + frames, rows, cols])
@@ -185,7 +191,8 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
     rank, world, device = distributed.setup()
     layout = get_layout(run.model.layout)
     cropped = max(cfg.crop_hw) > 0
-    train_set = ClipDataset(data_dir, "train", layout, moving=cfg.moving_weight != 1, focus=cropped)
+    train_set = ClipDataset(data_dir, "train", layout, moving=cfg.moving_weight != 1, focus=cropped,
+                            carry=cfg.carry_share > 0)
     heldout = _optional_split(data_dir, "heldout", layout, train_set.state_dim)
     model_cfg = _fit_to_data(run.model, train_set)
     if cropped:
@@ -218,8 +225,7 @@ def train(run: RunConfig, data_dir: str | os.PathLike, out_dir: str | os.PathLik
             first = (step * cfg.grad_accum + micro) * global_batch + rank * cfg.batch_size
             batch = make_batch(train_set, training_samples(cfg.seed, first, cfg.batch_size, len(train_set)),
                                model_cfg.frames, cfg.seed, random_crop=not static_at_window_start(model_cfg),
-                               crop_hw=cfg.crop_hw,
-                               crop_focus=cfg.crop_focus)
+                               crop_hw=cfg.crop_hw, crop_focus=cfg.crop_focus, carry_share=cfg.carry_share)
             micro_loss = flow_loss(model, core, batch, cfg, shift, device, cfg.cond_dropout) / cfg.grad_accum
             micro_loss.backward()
             loss += micro_loss.detach()

@@ -127,8 +127,15 @@ def cached_mesh_file(mesh: trimesh.Trimesh) -> Path:
     return path
 
 
-def mean_rgba(mesh: trimesh.Trimesh) -> np.ndarray:
-    """The area-weighted mean face colour of a mesh, RGBA in [0, 1]."""
-    face_rgba = np.asarray(mesh.visual.face_colors, dtype=np.float64) / 255.0  # (F, 4)
-    weights = mesh.area_faces / max(mesh.area_faces.sum(), 1e-12)
-    return weights @ face_rgba
+def colour_pieces(mesh: trimesh.Trimesh) -> list[tuple[trimesh.Trimesh, np.ndarray]]:
+    """``mesh`` split into one piece per face colour, each with that colour (RGBA in [0, 1]), for renderers that
+    take one colour per mesh (MuJoCo)."""
+    face_rgba = np.asarray(mesh.visual.face_colors, dtype=np.uint8)  # (F, 4)
+    colours, piece_of_face = np.unique(face_rgba, axis=0, return_inverse=True)
+    pieces = []
+    for k, rgba in enumerate(colours):
+        faces = np.flatnonzero(piece_of_face.reshape(-1) == k)
+        piece = trimesh.Trimesh(mesh.vertices, mesh.faces[faces], process=False)
+        piece.remove_unreferenced_vertices()
+        pieces.append((piece, rgba / 255.0))
+    return pieces

@@ -2,8 +2,9 @@
 
 One MuJoCo body per Pinocchio joint, named after the link it moves, at the joint placement; the
 joints keep their Pinocchio names. Fixed links (tips, ``h2r_palm``, flanges) become sites with
-their link names. Visual meshes go in geom group 1 without contacts; collision geometries in
-group 3 collide with the scene but not with the robot itself (contype 2, conaffinity 1).
+their link names. Visual meshes go in geom group 1 without contacts, one geom per face colour (MuJoCo
+draws a mesh in one colour); collision geometries in group 3 collide with the scene but not with the
+robot itself (contype 2, conaffinity 1).
 
 Every independent joint gets a position actuator named after it, with the URDF's position limits
 as control range and its effort limit as force range (kp = effort / 0.05 rad or m). Each mimic
@@ -25,7 +26,7 @@ import pinocchio as pin
 
 from h2r.errors import H2RError
 from h2r.robots.batch_fk import joint_axis
-from h2r.robots.meshes import cached_mesh_file, geometry_mesh, mean_rgba
+from h2r.robots.meshes import cached_mesh_file, colour_pieces, geometry_mesh
 
 if TYPE_CHECKING:
     from h2r.robots.spec import Robot
@@ -75,10 +76,17 @@ def _mesh_geoms(robot: Robot, visual: bool) -> tuple[_MeshGeom, ...]:
     out = []
     for obj in geometry.geometryObjects:
         mesh = geometry_mesh(obj)
-        rgba = tuple(mean_rgba(mesh)) if visual else COLLISION_RGBA
-        out.append(_MeshGeom(f"{'visual' if visual else 'collision'}:{obj.name}", int(obj.parentJoint),
-                             str(cached_mesh_file(mesh)), obj.placement.copy(), rgba))
+        pieces = colour_pieces(mesh) if visual else [(mesh, COLLISION_RGBA)]
+        for k, (piece, rgba) in enumerate(pieces):
+            name = visual_geom_name(obj.name, k, len(pieces)) if visual else f"collision:{obj.name}"
+            out.append(_MeshGeom(name, int(obj.parentJoint), str(cached_mesh_file(piece)), obj.placement.copy(),
+                                 tuple(float(c) for c in rgba)))
     return tuple(out)
+
+
+def visual_geom_name(geometry: str, piece: int, pieces: int) -> str:
+    """The MuJoCo geom of one colour ``piece`` of a visual geometry drawn in ``pieces`` colours."""
+    return f"visual:{geometry}" if pieces == 1 else f"visual:{geometry}/{piece}"
 
 
 def _add_geoms(spec: mujoco.MjSpec, bodies: list, robot: Robot, visual: bool) -> None:

@@ -10,6 +10,7 @@ import pinocchio as pin
 import pytest
 from scipy.spatial import cKDTree
 
+from h2r.robots.meshes import geometry_mesh
 from tests.robots.conftest import random_q
 
 TOL = 1e-6
@@ -57,25 +58,33 @@ def test_body_and_site_poses_equal_pinocchio_on_100_configurations(robot):
             np.testing.assert_allclose(pose(d.site_xpos[s], d.site_xmat[s]), pd.oMf[f].homogeneous, atol=TOL)
 
 
+def _visual_pieces(m, robot) -> list[tuple[int, str]]:
+    """(visual geometry index, MuJoCo geom name) of every colour piece of every visual geometry."""
+    names = {m.geom(i).name for i in range(m.ngeom)}
+    return [(g, name) for g, obj in enumerate(robot.visual_model.geometryObjects)
+            for name in sorted(names) if name == f"visual:{obj.name}" or name.startswith(f"visual:{obj.name}/")]
+
+
 def test_visual_meshes_sit_where_pinocchio_puts_them(robot):
     """Mesh vertices in the world agree (MuJoCo may re-centre a mesh, so compare vertices, not geom frames)."""
     m = compiled(robot)
     d = mujoco.MjData(m)
     geometries = robot.visual_geometries()
-    names = [f"visual:{obj.name}" for obj in robot.visual_model.geometryObjects]
+    pieces = _visual_pieces(m, robot)
+    assert {g for g, _ in pieces} == set(range(len(geometries)))
     # MuJoCo's geom frame differs from Pinocchio's by a fixed per-mesh offset; find it once at q0 ...
     q0 = random_q(robot, 1, seed=2)[0]
     set_qpos(m, d, robot, q0)
     mujoco.mj_kinematics(m, d)
     T_pin = robot.link_poses(q0[None])[0]
     offsets = []
-    for g, (geometry, name) in enumerate(zip(geometries, names)):
+    for g, name in pieces:
         gid = m.geom(name).id
         mesh = m.geom_dataid[gid]
         local = m.mesh_vert[m.mesh_vertadr[mesh]: m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]]
         T_mj = pose(d.geom_xpos[gid], d.geom_xmat[gid])
         world_mj = local @ T_mj[:3, :3].T + T_mj[:3, 3]
-        world_pin = geometry.mesh.vertices @ T_pin[g, :3, :3].T + T_pin[g, :3, 3]
+        world_pin = geometries[g].mesh.vertices @ T_pin[g, :3, :3].T + T_pin[g, :3, 3]
         distance, _ = cKDTree(world_pin).query(world_mj)
         assert distance.max() < TOL, name
         offsets.append(np.linalg.inv(T_pin[g]) @ T_mj)
@@ -84,9 +93,30 @@ def test_visual_meshes_sit_where_pinocchio_puts_them(robot):
         set_qpos(m, d, robot, q)
         mujoco.mj_kinematics(m, d)
         T_pin = robot.link_poses(q[None])[0]
-        for g, name in enumerate(names):
+        for (g, name), offset in zip(pieces, offsets):
             gid = m.geom(name).id
-            np.testing.assert_allclose(pose(d.geom_xpos[gid], d.geom_xmat[gid]), T_pin[g] @ offsets[g], atol=TOL)
+            np.testing.assert_allclose(pose(d.geom_xpos[gid], d.geom_xmat[gid]), T_pin[g] @ offset, atol=TOL)
+
+
+def test_visual_geoms_draw_each_face_in_its_own_colour(robot):
+    """Every colour piece has one of its geometry's face colours; together they hold all its faces, by area."""
+    m = compiled(robot)
+    for g, obj in enumerate(robot.visual_model.geometryObjects):
+        mesh = geometry_mesh(obj)
+        face_rgba = np.asarray(mesh.visual.face_colors, dtype=np.uint8)
+        names = [name for k, name in _visual_pieces(m, robot) if k == g]
+        colours = {tuple(np.round(m.geom(name).rgba * 255).astype(int)) for name in names}
+        assert colours == {tuple(int(c) for c in rgba) for rgba in face_rgba}, obj.name
+        areas = {tuple(int(c) for c in rgba): mesh.area_faces[(face_rgba == rgba).all(axis=1)].sum()
+                 for rgba in np.unique(face_rgba, axis=0)}
+        for name in names:
+            gid = m.geom(name).id
+            piece = m.geom_dataid[gid]
+            faces = m.mesh_face[m.mesh_faceadr[piece]: m.mesh_faceadr[piece] + m.mesh_facenum[piece]]
+            verts = m.mesh_vert[m.mesh_vertadr[piece]: m.mesh_vertadr[piece] + m.mesh_vertnum[piece]]
+            area = 0.5 * np.linalg.norm(np.cross(verts[faces[:, 1]] - verts[faces[:, 0]],
+                                                 verts[faces[:, 2]] - verts[faces[:, 0]]), axis=1).sum()
+            assert area == pytest.approx(areas[tuple(np.round(m.geom(name).rgba * 255).astype(int))], rel=1e-4), name
 
 
 def _equality_violation(m, d) -> np.ndarray:
