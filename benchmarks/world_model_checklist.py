@@ -13,13 +13,12 @@ out. ``examples/evaluate_default_model.sh`` makes every input; writes one JSON (
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
 from experiment.statistics import paired_difference
 
-from h2r.io import save_json
+from h2r.io import load_json, save_json
 
 RESULTS = Path(__file__).resolve().parent / "results" / "world_model_checklist.json"
 FEWSTEP_TOLERANCE_DB = 0.3
@@ -89,7 +88,7 @@ def demo_row(score: dict) -> dict:
 
 
 def _load(path: Path | None) -> dict | None:
-    return None if path is None else json.loads(path.read_text())
+    return None if path is None else load_json(path)
 
 
 def main() -> None:
