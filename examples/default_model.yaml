@@ -26,6 +26,7 @@ train:
   moving_weight: 4.0
   crop_hw: [64, 112]
   crop_focus: 0.5
+  carry_share: 0.5  # half the samples get their clip's decided carry as static context, as convert gives it
   ckpt_every: 100
   eval_every: 500
   sample_every: 1000
