@@ -5,7 +5,7 @@
 # rendered from the logged robot states (the render is exactly where the target's robot is, as on a
 # converted human clip; docs/results.md measures it against nominal renders) whose static context is the
 # scene without the robot (as hand removal gives it) -> the U-Net of examples/default_model.yaml (2000
-# steps: about 2 h of training on this 2-core CPU; the shipped run took 141 min, partly beside other jobs).
+# steps: about 2 h of training on this 2-core CPU; the shipped run took 124 min, partly beside other jobs).
 #   examples/train_default_model.sh [WORK_DIR]      (then copies it to checkpoints/default)
 # Rerun the same command after an interruption: finished data stages are skipped and training resumes
 # from its last checkpoint (every 100 steps).
